@@ -17,9 +17,10 @@ Numerics (finite volume on the cells of the grid):
   velocities, 0 through a face touching a wall); q_face the upwind cell's density (``upwind``,
   donor cell) or that plus half its Koren-limited slope times (1 - Courant number of the face)
   (``muscl``: MUSCL-Hancock, second order in space and time); one forward step with sub-steps
-  dt <= cfl * limit * dx / max over cells with mass of the sum of outward face speeds, limit 1
-  (upwind) or 1/2 (muscl: the face values lie in [0, 2 rho] of the upwind cell). Every cell then
-  loses at most all its mass in a step, so rho stays >= 0; every face flux leaves one cell and
+  dt <= cfl * dx / max over cells with mass of the sum of outward face speeds; a cell whose
+  outgoing MUSCL fluxes would still exceed its mass (face values reach 2 rho on the steep side of
+  a bump) has them scaled down to exactly its mass. Every cell then loses at most all its mass in
+  a step, so rho stays >= 0; every face flux leaves one cell and
   enters its neighbour, so the total mass changes only by the flux through the grid's border
   (recorded as ``outflow``). Nothing enters from outside the grid.
 - congestion: each face flux is multiplied by the receiving cell's supply factor, 1 up to

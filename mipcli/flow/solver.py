@@ -21,62 +21,107 @@ def _limited(up: float, down: float) -> float:
     return m if up > 0.0 else -m
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _face_value(centre, behind, ahead, has_behind, second_order, hancock):
+    """Density carried through a face out of the upwind cell ``centre``: the donor value, or with
+    ``second_order`` that plus ``hancock`` times its Koren-limited slope (``behind`` the cell
+    upstream of it, ``ahead`` the receiving cell); no reconstruction without an open ``behind``."""
+    if second_order and has_behind:
+        return centre + hancock * _limited(centre - behind, ahead - centre)
+    return centre
+
+
 @nb.njit(cache=True, error_model="numpy")
-def _net_outflow(rho, fu, fv, open_x, open_y, second_order, supply, box, r, net):
-    """Net outflow per cell through its interior faces (1/(m s) summed over faces) into ``net``; each
-    face flux is scaled by the receiving cell's ``supply`` factor in [0, 1]. Upwind face values; with
-    ``second_order`` the upwind cell's value plus half its Koren-limited slope times (1 - c), c =
-    |u_face| dt/dx the face's Courant number (the one-step MUSCL-Hancock / limited Lax-Wendroff
-    face value of linear advection: second order in space and time); a closed face or the border
-    cuts the reconstruction.
-    Only the faces within each class's ``box`` (rows i0:i1, columns j0:j1) can carry mass."""
+def _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box, r, flux_x, flux_y, border, out):
+    """Face fluxes (1/(m s)) of one step into ``flux_x`` (C, H, W - 1), ``flux_y`` (C, H - 1, W)
+    and the border outflow into ``border`` (C, H, W), then scaled so that no cell sends more than it
+    holds; ``out`` (C, H, W) is work space.
+
+    Face value: upwind, or with ``second_order`` the upwind cell's value plus half its
+    Koren-limited slope times (1 - c), c = |u_face| dt/dx the face's Courant number (the one-step
+    MUSCL-Hancock / limited Lax-Wendroff face value of linear advection: second order in space and
+    time); a closed face or the border cuts the reconstruction. Each interior flux is scaled by
+    the receiving cell's ``supply`` factor in [0, 1]; the border lets out u rho of the border cell.
+    Positivity: a cell whose outgoing fluxes would take more than its mass in the step (a MUSCL face
+    value reaches up to twice the upwind cell's, on the steep side of a density bump) has them all
+    scaled by theta = rho / (r * sum out) (Hu, Adams & Shu 2013's flux scaling): conservative,
+    since a face flux leaves one cell and enters its neighbour unchanged, and first order only in
+    those cells. Only the faces within each class's ``box`` (rows i0:i1, columns j0:j1) carry mass."""
     n_cls, h, w = rho.shape
-    net[:] = 0.0
     for c in range(n_cls):
         i0, i1, j0, j1 = box[c, 0], box[c, 1], box[c, 2], box[c, 3]
         for i in range(i0, i1):
+            for j in range(j0, j1):
+                out[c, i, j] = 0.0
+                border[c, i, j] = 0.0
+        for i in range(i0, i1):
             for j in range(j0, min(j1, w - 1)):
                 s = fu[c, i, j]
-                if s == 0.0:
-                    continue
-                hancock = 0.5 * (1.0 - abs(s) * r)  # half the slope, less the part the step itself covers
+                f = 0.0
                 if s > 0.0:
-                    q = rho[c, i, j]
-                    if q == 0.0:  # an empty upwind cell sends nothing (its limited slope is 0)
-                        continue
-                    if second_order and j > 0 and open_x[i, j - 1]:
-                        q += hancock * _limited(rho[c, i, j] - rho[c, i, j - 1], rho[c, i, j + 1] - rho[c, i, j])
-                else:
-                    q = rho[c, i, j + 1]
-                    if q == 0.0:
-                        continue
-                    if second_order and j + 2 < w and open_x[i, j + 1]:
-                        q += hancock * _limited(rho[c, i, j + 1] - rho[c, i, j + 2], rho[c, i, j] - rho[c, i, j + 1])
-                f = s * q * (supply[i, j + 1] if s > 0.0 else supply[i, j])
-                net[c, i, j] += f
-                net[c, i, j + 1] -= f
+                    if rho[c, i, j] > 0.0:  # an empty upwind cell sends nothing (its limited slope is 0)
+                        q = _face_value(rho[c, i, j], rho[c, i, j - 1] if j > 0 else 0.0, rho[c, i, j + 1],
+                                        j > 0 and open_x[i, j - 1], second_order, 0.5 * (1.0 - s * r))
+                        f = s * q * supply[i, j + 1]
+                        out[c, i, j] += f
+                elif s < 0.0:
+                    if rho[c, i, j + 1] > 0.0:
+                        q = _face_value(rho[c, i, j + 1], rho[c, i, j + 2] if j + 2 < w else 0.0, rho[c, i, j],
+                                        j + 2 < w and open_x[i, j + 1], second_order, 0.5 * (1.0 + s * r))
+                        f = s * q * supply[i, j]
+                        out[c, i, j + 1] -= f
+                flux_x[c, i, j] = f
         for i in range(i0, min(i1, h - 1)):
             for j in range(j0, j1):
                 s = fv[c, i, j]
-                if s == 0.0:
-                    continue
-                hancock = 0.5 * (1.0 - abs(s) * r)
+                f = 0.0
                 if s > 0.0:
-                    q = rho[c, i, j]
-                    if q == 0.0:
-                        continue
-                    if second_order and i > 0 and open_y[i - 1, j]:
-                        q += hancock * _limited(rho[c, i, j] - rho[c, i - 1, j], rho[c, i + 1, j] - rho[c, i, j])
-                else:
-                    q = rho[c, i + 1, j]
-                    if q == 0.0:
-                        continue
-                    if second_order and i + 2 < h and open_y[i + 1, j]:
-                        q += hancock * _limited(rho[c, i + 1, j] - rho[c, i + 2, j], rho[c, i, j] - rho[c, i + 1, j])
-                f = s * q * (supply[i + 1, j] if s > 0.0 else supply[i, j])
-                net[c, i, j] += f
-                net[c, i + 1, j] -= f
-
+                    if rho[c, i, j] > 0.0:
+                        q = _face_value(rho[c, i, j], rho[c, i - 1, j] if i > 0 else 0.0, rho[c, i + 1, j],
+                                        i > 0 and open_y[i - 1, j], second_order, 0.5 * (1.0 - s * r))
+                        f = s * q * supply[i + 1, j]
+                        out[c, i, j] += f
+                elif s < 0.0:
+                    if rho[c, i + 1, j] > 0.0:
+                        q = _face_value(rho[c, i + 1, j], rho[c, i + 2, j] if i + 2 < h else 0.0, rho[c, i, j],
+                                        i + 2 < h and open_y[i + 1, j], second_order, 0.5 * (1.0 + s * r))
+                        f = s * q * supply[i, j]
+                        out[c, i + 1, j] -= f
+                flux_y[c, i, j] = f
+        # the border: nothing flows in
+        for i in range(i0, i1):
+            if j0 == 0 and free[i, 0] and u[c, i, 0] < 0.0:
+                border[c, i, 0] += -u[c, i, 0] * rho[c, i, 0]
+            if j1 == w and free[i, w - 1] and u[c, i, w - 1] > 0.0:
+                border[c, i, w - 1] += u[c, i, w - 1] * rho[c, i, w - 1]
+        for j in range(j0, j1):
+            if i0 == 0 and free[0, j] and vy[c, 0, j] < 0.0:
+                border[c, 0, j] += -vy[c, 0, j] * rho[c, 0, j]
+            if i1 == h and free[h - 1, j] and vy[c, h - 1, j] > 0.0:
+                border[c, h - 1, j] += vy[c, h - 1, j] * rho[c, h - 1, j]
+        # theta per cell (kept in ``out``): 1 unless the cell would send more than it holds
+        for i in range(i0, i1):
+            for j in range(j0, j1):
+                sent = r * (out[c, i, j] + border[c, i, j])
+                theta = 1.0
+                if sent > rho[c, i, j]:
+                    theta = rho[c, i, j] / sent
+                out[c, i, j] = theta
+                border[c, i, j] *= theta
+        for i in range(i0, i1):
+            for j in range(j0, min(j1, w - 1)):
+                f = flux_x[c, i, j]
+                if f > 0.0:
+                    flux_x[c, i, j] = f * out[c, i, j]
+                elif f < 0.0:
+                    flux_x[c, i, j] = f * out[c, i, j + 1]
+        for i in range(i0, min(i1, h - 1)):
+            for j in range(j0, j1):
+                f = flux_y[c, i, j]
+                if f > 0.0:
+                    flux_y[c, i, j] = f * out[c, i, j]
+                elif f < 0.0:
+                    flux_y[c, i, j] = f * out[c, i + 1, j]
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -92,33 +137,6 @@ def _supply(rho, static_rho, rho_max, onset, supply):
             for c in range(n_cls):
                 dens += rho[c, i, j]
             supply[i, j] = min(max((rho_max - dens) / span, 0.0), 1.0)
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _border_outflow(rho, u, vy, free, net):
-    """Add the outflow through the grid's border (nothing flows in) to ``net``; return its sum."""
-    n_cls, h, w = rho.shape
-    total = 0.0
-    for c in range(n_cls):
-        for i in range(h):
-            if free[i, 0] and u[c, i, 0] < 0.0:
-                f = -u[c, i, 0] * rho[c, i, 0]
-                net[c, i, 0] += f
-                total += f
-            if free[i, w - 1] and u[c, i, w - 1] > 0.0:
-                f = u[c, i, w - 1] * rho[c, i, w - 1]
-                net[c, i, w - 1] += f
-                total += f
-        for j in range(w):
-            if free[0, j] and vy[c, 0, j] < 0.0:
-                f = -vy[c, 0, j] * rho[c, 0, j]
-                net[c, 0, j] += f
-                total += f
-            if free[h - 1, j] and vy[c, h - 1, j] > 0.0:
-                f = vy[c, h - 1, j] * rho[c, h - 1, j]
-                net[c, h - 1, j] += f
-                total += f
-    return total
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -201,7 +219,10 @@ def run(
             open_y[i, j] = free[i, j] and free[i + 1, j]
     fu = np.zeros((n_cls, h, w - 1))
     fv = np.zeros((n_cls, h - 1, w))
-    net = np.zeros((n_cls, h, w))
+    flux_x = np.zeros((n_cls, h, w - 1))
+    flux_y = np.zeros((n_cls, h - 1, w))
+    border = np.zeros((n_cls, h, w))
+    theta = np.zeros((n_cls, h, w))
     u_old = np.empty_like(u)
     v_old = np.empty_like(vy)
     vf_old = np.empty_like(v_free)
@@ -214,13 +235,16 @@ def run(
     for k in range(1, times.size):
         _class_boxes(rho, u, vy, v_free, times[k] - t, dx, box)
         while t < times[k] - 1e-12:
-            # face speeds, and the step that keeps every cell's outflow below its mass
+            # face speeds (around each class's box: the stencil reaches one cell beyond it), and
+            # the first-order positivity step: no cell's donor outflow exceeds its mass
             for c in range(n_cls):
-                for i in range(h):
-                    for j in range(w - 1):
+                ia, ib = max(box[c, 0] - 1, 0), min(box[c, 1] + 1, h)
+                ja, jb = max(box[c, 2] - 1, 0), min(box[c, 3] + 1, w)
+                for i in range(ia, ib):
+                    for j in range(ja, min(jb, w - 1)):
                         fu[c, i, j] = 0.5 * (u[c, i, j] + u[c, i, j + 1]) if open_x[i, j] else 0.0
-                for i in range(h - 1):
-                    for j in range(w):
+                for i in range(ia, min(ib, h - 1)):
+                    for j in range(ja, jb):
                         fv[c, i, j] = 0.5 * (vy[c, i, j] + vy[c, i + 1, j]) if open_y[i, j] else 0.0
             s_mass = 1e-9
             s_cell = 1e-9
@@ -251,23 +275,33 @@ def run(
                             out += max(-vy[c, i, j], 0.0)
                         if out > s_mass:
                             s_mass = out
-            # MUSCL face values reach twice the upwind cell's (they lie in [0, 2 rho]): half the
-            # first-order step keeps rho >= 0
-            limit = 0.5 if second_order else 1.0
-            step = min(cfl * limit * dx / s_mass, cfl * dx / s_cell)
+            # The MUSCL face values that would overdraw a cell are scaled in _fluxes, so the
+            # second-order scheme takes the donor cell's step rather than half of it.
+            step = min(cfl * dx / s_mass, cfl * dx / s_cell)
             # equal sub-steps to the next frame, not a full step and a sliver
             remaining = times[k] - t
             step = remaining / np.ceil(remaining / step - 1e-9)
             r = step / dx
-            # continuity: one forward step from upwind (MUSCL-Hancock) face values; max(., 0) only
-            # clips rounding residue
+            # continuity: one forward step of the face fluxes; max(., 0) only clips rounding residue
             _supply(rho, static_rho, fd_rho_max, congestion_onset, supply)
-            _net_outflow(rho, fu, fv, open_x, open_y, second_order, supply, box, r, net)
-            left += step * dx * _border_outflow(rho, u, vy, free, net)
+            _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box, r, flux_x, flux_y, border,
+                    theta)
             for c in range(n_cls):
-                for i in range(box[c, 0], box[c, 1]):
-                    for j in range(box[c, 2], box[c, 3]):
-                        rho[c, i, j] = max(rho[c, i, j] - r * net[c, i, j], 0.0)
+                i0, i1, j0, j1 = box[c, 0], box[c, 1], box[c, 2], box[c, 3]
+                for i in range(i0, i1):
+                    for j in range(j0, j1):
+                        # only the faces _fluxes wrote this step (those outside the box are stale)
+                        net = border[c, i, j]
+                        left += step * dx * net
+                        if j + 1 < min(j1, w):
+                            net += flux_x[c, i, j]
+                        if j > j0:
+                            net -= flux_x[c, i, j - 1]
+                        if i + 1 < min(i1, h):
+                            net += flux_y[c, i, j]
+                        if i > i0:
+                            net -= flux_y[c, i - 1, j]
+                        rho[c, i, j] = max(rho[c, i, j] - r * net, 0.0)
             # momentum: upwind transport of v (and of the walkers' free speed), then relaxation
             u_old[:] = u
             v_old[:] = vy
