@@ -32,10 +32,12 @@ def _face_value(centre, behind, ahead, has_behind, second_order, hancock):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box, r, flux_x, flux_y, border, out):
-    """Face fluxes (1/(m s)) of one step into ``flux_x`` (C, H, W - 1), ``flux_y`` (C, H - 1, W)
-    and the border outflow into ``border`` (C, H, W), then scaled so that no cell sends more than it
-    holds; ``out`` (C, H, W) is work space.
+def _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box, r, rho_eps, flux_x, flux_y,
+            border):
+    """Face fluxes (1/(m s)) of one step into ``flux_x`` (C, H, W - 1) and ``flux_y`` (C, H - 1, W),
+    and the border outflow into ``border`` (C, H, W); each face is written by its upwind cell (the
+    left or lower one when the face speed is 0), so every face between two cells of a class's box
+    (rows i0:i1, columns j0:j1: the only ones that can carry mass) is written once.
 
     Face value: upwind, or with ``second_order`` the upwind cell's value plus half its
     Koren-limited slope times (1 - c), c = |u_face| dt/dx the face's Courant number (the one-step
@@ -46,97 +48,66 @@ def _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box,
     value reaches up to twice the upwind cell's, on the steep side of a density bump) has them all
     scaled by theta = rho / (r * sum out) (Hu, Adams & Shu 2013's flux scaling): conservative,
     since a face flux leaves one cell and enters its neighbour unchanged, and first order only in
-    those cells. Only the faces within each class's ``box`` (rows i0:i1, columns j0:j1) carry mass."""
+    those cells."""
     n_cls, h, w = rho.shape
     for c in range(n_cls):
         i0, i1, j0, j1 = box[c, 0], box[c, 1], box[c, 2], box[c, 3]
         for i in range(i0, i1):
             for j in range(j0, j1):
-                out[c, i, j] = 0.0
-                border[c, i, j] = 0.0
-        for i in range(i0, i1):
-            for j in range(j0, min(j1, w - 1)):
-                s = fu[c, i, j]
-                f = 0.0
-                if s > 0.0:
-                    if rho[c, i, j] > 0.0:  # an empty upwind cell sends nothing (its limited slope is 0)
-                        q = _face_value(rho[c, i, j], rho[c, i, j - 1] if j > 0 else 0.0, rho[c, i, j + 1],
-                                        j > 0 and open_x[i, j - 1], second_order, 0.5 * (1.0 - s * r))
-                        f = s * q * supply[i, j + 1]
-                        out[c, i, j] += f
-                elif s < 0.0:
-                    if rho[c, i, j + 1] > 0.0:
-                        q = _face_value(rho[c, i, j + 1], rho[c, i, j + 2] if j + 2 < w else 0.0, rho[c, i, j],
-                                        j + 2 < w and open_x[i, j + 1], second_order, 0.5 * (1.0 + s * r))
-                        f = s * q * supply[i, j]
-                        out[c, i, j + 1] -= f
-                flux_x[c, i, j] = f
-        for i in range(i0, min(i1, h - 1)):
-            for j in range(j0, j1):
-                s = fv[c, i, j]
-                f = 0.0
-                if s > 0.0:
-                    if rho[c, i, j] > 0.0:
-                        q = _face_value(rho[c, i, j], rho[c, i - 1, j] if i > 0 else 0.0, rho[c, i + 1, j],
-                                        i > 0 and open_y[i - 1, j], second_order, 0.5 * (1.0 - s * r))
-                        f = s * q * supply[i + 1, j]
-                        out[c, i, j] += f
-                elif s < 0.0:
-                    if rho[c, i + 1, j] > 0.0:
-                        q = _face_value(rho[c, i + 1, j], rho[c, i + 2, j] if i + 2 < h else 0.0, rho[c, i, j],
-                                        i + 2 < h and open_y[i + 1, j], second_order, 0.5 * (1.0 + s * r))
-                        f = s * q * supply[i, j]
-                        out[c, i + 1, j] -= f
-                flux_y[c, i, j] = f
-        # the border: nothing flows in
-        for i in range(i0, i1):
-            if j0 == 0 and free[i, 0] and u[c, i, 0] < 0.0:
-                border[c, i, 0] += -u[c, i, 0] * rho[c, i, 0]
-            if j1 == w and free[i, w - 1] and u[c, i, w - 1] > 0.0:
-                border[c, i, w - 1] += u[c, i, w - 1] * rho[c, i, w - 1]
-        for j in range(j0, j1):
-            if i0 == 0 and free[0, j] and vy[c, 0, j] < 0.0:
-                border[c, 0, j] += -vy[c, 0, j] * rho[c, 0, j]
-            if i1 == h and free[h - 1, j] and vy[c, h - 1, j] > 0.0:
-                border[c, h - 1, j] += vy[c, h - 1, j] * rho[c, h - 1, j]
-        # theta per cell (kept in ``out``): 1 unless the cell would send more than it holds
-        for i in range(i0, i1):
-            for j in range(j0, j1):
-                sent = r * (out[c, i, j] + border[c, i, j])
-                theta = 1.0
-                if sent > rho[c, i, j]:
-                    theta = rho[c, i, j] / sent
-                out[c, i, j] = theta
-                border[c, i, j] *= theta
-        for i in range(i0, i1):
-            for j in range(j0, min(j1, w - 1)):
-                f = flux_x[c, i, j]
-                if f > 0.0:
-                    flux_x[c, i, j] = f * out[c, i, j]
-                elif f < 0.0:
-                    flux_x[c, i, j] = f * out[c, i, j + 1]
-        for i in range(i0, min(i1, h - 1)):
-            for j in range(j0, j1):
-                f = flux_y[c, i, j]
-                if f > 0.0:
-                    flux_y[c, i, j] = f * out[c, i, j]
-                elif f < 0.0:
-                    flux_y[c, i, j] = f * out[c, i + 1, j]
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _supply(rho, static_rho, rho_max, onset, supply):
-    """Receiving capacity of each cell: 1 up to ``onset`` * rho_max of total density, falling
-    linearly to 0 at rho_max (the congested branch of a cell-transmission supply function)."""
-    n_cls, h, w = rho.shape
-    start = onset * rho_max
-    span = max(rho_max - start, 1e-12)
-    for i in range(h):
-        for j in range(w):
-            dens = static_rho[i, j]
-            for c in range(n_cls):
-                dens += rho[c, i, j]
-            supply[i, j] = min(max((rho_max - dens) / span, 0.0), 1.0)
+                q = rho[c, i, j]
+                # the four faces this cell is upwind of (0 where it is not), and the border
+                east = west = north = south = edge = 0.0
+                right = j + 1 < w
+                left = j > 0
+                up = i + 1 < h
+                down = i > 0
+                s_e = fu[c, i, j] if right else 0.0
+                s_w = fu[c, i, j - 1] if left else 0.0
+                s_n = fv[c, i, j] if up else 0.0
+                s_s = fv[c, i - 1, j] if down else 0.0
+                if q > rho_eps:  # see run: a cell below rho_eps sends nothing
+                    if s_e > 0.0:
+                        east = s_e * supply[i, j + 1] * _face_value(
+                            q, rho[c, i, j - 1] if left else 0.0, rho[c, i, j + 1], left and open_x[i, j - 1],
+                            second_order, 0.5 * (1.0 - s_e * r))
+                    if s_w < 0.0:
+                        west = -s_w * supply[i, j - 1] * _face_value(
+                            q, rho[c, i, j + 1] if right else 0.0, rho[c, i, j - 1], right and open_x[i, j],
+                            second_order, 0.5 * (1.0 + s_w * r))
+                    if s_n > 0.0:
+                        north = s_n * supply[i + 1, j] * _face_value(
+                            q, rho[c, i - 1, j] if down else 0.0, rho[c, i + 1, j], down and open_y[i - 1, j],
+                            second_order, 0.5 * (1.0 - s_n * r))
+                    if s_s < 0.0:
+                        south = -s_s * supply[i - 1, j] * _face_value(
+                            q, rho[c, i + 1, j] if up else 0.0, rho[c, i - 1, j], up and open_y[i, j],
+                            second_order, 0.5 * (1.0 + s_s * r))
+                    if free[i, j]:  # the border: nothing flows in
+                        if not right and u[c, i, j] > 0.0:
+                            edge += u[c, i, j] * q
+                        if not left and u[c, i, j] < 0.0:
+                            edge -= u[c, i, j] * q
+                        if not up and vy[c, i, j] > 0.0:
+                            edge += vy[c, i, j] * q
+                        if not down and vy[c, i, j] < 0.0:
+                            edge -= vy[c, i, j] * q
+                    sent = r * (east + west + north + south + edge)
+                    if sent > q:
+                        theta = q / sent
+                        east *= theta
+                        west *= theta
+                        north *= theta
+                        south *= theta
+                        edge *= theta
+                border[c, i, j] = edge
+                if right and s_e >= 0.0:
+                    flux_x[c, i, j] = east
+                if left and s_w < 0.0:
+                    flux_x[c, i, j - 1] = -west
+                if up and s_n >= 0.0:
+                    flux_y[c, i, j] = north
+                if down and s_s < 0.0:
+                    flux_y[c, i - 1, j] = -south
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -152,7 +123,51 @@ def _weidmann_shape(dens: float, gamma: float, rho_max: float) -> float:
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _momentum(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, open_x, open_y, dx, step, relaxation_time,
+def _diagram(rho, static_rho, fd_gamma, rho_max, onset, shape, supply):
+    """Per cell, from the total density (static + all classes): the fundamental diagram's shape
+    (it depends on the total only: once per cell, not per class) and the receiving capacity,
+    1 up to ``onset`` * rho_max, falling linearly to 0 at rho_max (the congested branch of a
+    cell-transmission supply function)."""
+    n_cls, h, w = rho.shape
+    start = onset * rho_max
+    inv_span = 1.0 / max(rho_max - start, 1e-12)
+    for i in range(h):
+        for j in range(w):
+            dens = static_rho[i, j]
+            for c in range(n_cls):
+                dens += rho[c, i, j]
+            shape[i, j] = _weidmann_shape(dens, fd_gamma, rho_max)
+            supply[i, j] = min(max((rho_max - dens) * inv_span, 0.0), 1.0)
+
+
+# Bits of a cell's ``faces`` code: which neighbours are reachable through an open face, and which
+# faces are walls (a face on the grid's border is neither: nothing is beyond it, but it is open).
+_EAST, _WEST, _NORTH, _SOUTH = 1, 2, 4, 8
+_EAST_WALL, _WEST_WALL, _NORTH_WALL, _SOUTH_WALL = 16, 32, 64, 128
+_ALL_OPEN = _EAST | _WEST | _NORTH | _SOUTH
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _face_codes(open_x, open_y, h, w):
+    """Per cell, the ``faces`` bits (above) from the open faces."""
+    faces = np.zeros((h, w), np.uint8)
+    for i in range(h):
+        for j in range(w):
+            code = 0
+            if j + 1 < w:
+                code |= _EAST if open_x[i, j] else _EAST_WALL
+            if j > 0:
+                code |= _WEST if open_x[i, j - 1] else _WEST_WALL
+            if i + 1 < h:
+                code |= _NORTH if open_y[i, j] else _NORTH_WALL
+            if i > 0:
+                code |= _SOUTH if open_y[i - 1, j] else _SOUTH_WALL
+            faces[i, j] = code
+    return faces
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _momentum(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, faces, dx, step, relaxation_time,
               carry_free_speed, box):
     """One step of the momentum equation (and of the free speeds' transport) from the old fields:
     first-order upwind (v . grad) q with zero gradient across closed faces and the border, then
@@ -160,6 +175,7 @@ def _momentum(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, open_x, 
     (elsewhere the class has no mass this frame and its velocity is not needed)."""
     n_cls, h, w = u.shape
     a = step / relaxation_time
+    keep = 1.0 / (1.0 + a)
     r = step / dx
     for c in range(n_cls):
         for i in range(box[c, 0], box[c, 1]):
@@ -168,18 +184,21 @@ def _momentum(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, open_x, 
                     u[c, i, j] = 0.0
                     vy[c, i, j] = 0.0
                     continue
+                code = faces[i, j]
                 uu = u_old[c, i, j]
                 vv = v_old[c, i, j]
                 # upwind neighbours along x and y (the cell itself where the face is closed)
                 jx = j
-                if uu > 0.0 and j > 0 and open_x[i, j - 1]:
-                    jx = j - 1
-                elif uu < 0.0 and j + 1 < w and open_x[i, j]:
+                if uu > 0.0:
+                    if code & _WEST:
+                        jx = j - 1
+                elif uu < 0.0 and code & _EAST:
                     jx = j + 1
                 iy = i
-                if vv > 0.0 and i > 0 and open_y[i - 1, j]:
-                    iy = i - 1
-                elif vv < 0.0 and i + 1 < h and open_y[i, j]:
+                if vv > 0.0:
+                    if code & _SOUTH:
+                        iy = i - 1
+                elif vv < 0.0 and code & _NORTH:
                     iy = i + 1
                 # |u| (q - q_upwind) along each axis: the upwind difference times the speed
                 cx = r * abs(uu)
@@ -189,16 +208,77 @@ def _momentum(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, open_x, 
                 if carry_free_speed:
                     f = vf_old[c, i, j]
                     v_free[c, i, j] = f - cx * (f - vf_old[c, i, jx]) - cy * (f - vf_old[c, iy, j])
-                target = v_free[c, i, j] * shape[i, j]
-                nu = (uu - du + a * target * ex[c, i, j]) / (1.0 + a)
-                nv = (vv - dv + a * target * ey[c, i, j]) / (1.0 + a)
-                # walls are slip boundaries: no velocity into a closed face
-                if (nu > 0.0 and j + 1 < w and not open_x[i, j]) or (nu < 0.0 and j > 0 and not open_x[i, j - 1]):
-                    nu = 0.0
-                if (nv > 0.0 and i + 1 < h and not open_y[i, j]) or (nv < 0.0 and i > 0 and not open_y[i - 1, j]):
-                    nv = 0.0
+                target = a * v_free[c, i, j] * shape[i, j]
+                nu = (uu - du + target * ex[c, i, j]) * keep
+                nv = (vv - dv + target * ey[c, i, j]) * keep
+                if code > _ALL_OPEN:  # walls are slip boundaries: no velocity into a closed face
+                    if (nu > 0.0 and code & _EAST_WALL) or (nu < 0.0 and code & _WEST_WALL):
+                        nu = 0.0
+                    if (nv > 0.0 and code & _NORTH_WALL) or (nv < 0.0 and code & _SOUTH_WALL):
+                        nv = 0.0
                 u[c, i, j] = nu
                 vy[c, i, j] = nv
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _face_speeds(rho, u, vy, open_x, open_y, box, rho_eps, fu, fv):
+    """Face speeds into ``fu``, ``fv`` (the mean of the two cells' velocities, 0 through a face
+    touching a wall) around each class's box (the stencil reaches one cell beyond it), and the
+    speeds that bound the step: the largest sum of outward face speeds of a cell holding mass (the
+    donor cell's positivity limit; the border counts the cell's own velocity) and the largest
+    |u| + |v| of any cell in a box (the upwind momentum update's stability limit)."""
+    n_cls, h, w = rho.shape
+    s_mass = 1e-9
+    s_cell = 1e-9
+    for c in range(n_cls):
+        i0, i1, j0, j1 = box[c, 0], box[c, 1], box[c, 2], box[c, 3]
+        ia, ib = max(i0 - 1, 0), min(i1 + 1, h)
+        ja, jb = max(j0 - 1, 0), min(j1 + 1, w)
+        for i in range(ia, ib):
+            for j in range(ja, jb):
+                if j + 1 < w:
+                    fu[c, i, j] = 0.5 * (u[c, i, j] + u[c, i, j + 1]) if open_x[i, j] else 0.0
+                if i + 1 < h:
+                    fv[c, i, j] = 0.5 * (vy[c, i, j] + vy[c, i + 1, j]) if open_y[i, j] else 0.0
+        for i in range(i0, i1):
+            for j in range(j0, j1):
+                cell = abs(u[c, i, j]) + abs(vy[c, i, j])
+                if cell > s_cell:
+                    s_cell = cell
+                if rho[c, i, j] <= rho_eps:
+                    continue
+                out = max(fu[c, i, j], 0.0) if j + 1 < w else max(u[c, i, j], 0.0)
+                out += max(-fu[c, i, j - 1], 0.0) if j > 0 else max(-u[c, i, j], 0.0)
+                out += max(fv[c, i, j], 0.0) if i + 1 < h else max(vy[c, i, j], 0.0)
+                out += max(-fv[c, i - 1, j], 0.0) if i > 0 else max(-vy[c, i, j], 0.0)
+                if out > s_mass:
+                    s_mass = out
+    return s_mass, s_cell
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _apply_fluxes(rho, flux_x, flux_y, border, box, r):
+    """One forward step rho -= r * net outflow over the faces _fluxes wrote this step (those at or
+    beyond a box's edge are stale); max(., 0) only clips rounding residue. Returns the border
+    outflow rate (1/(m s) summed over border cells)."""
+    n_cls, h, w = rho.shape
+    left = 0.0
+    for c in range(n_cls):
+        i0, i1, j0, j1 = box[c, 0], box[c, 1], box[c, 2], box[c, 3]
+        for i in range(i0, i1):
+            for j in range(j0, j1):
+                net = border[c, i, j]
+                left += net
+                if j + 1 < j1:
+                    net += flux_x[c, i, j]
+                if j > j0:
+                    net -= flux_x[c, i, j - 1]
+                if i + 1 < i1:
+                    net += flux_y[c, i, j]
+                if i > i0:
+                    net -= flux_y[c, i - 1, j]
+                rho[c, i, j] = max(rho[c, i, j] - r * net, 0.0)
+    return left
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -207,7 +287,11 @@ def run(
     carry_free_speed, fd_gamma, fd_rho_max, congestion_onset, rho_eps, rho_out, v_out, outflow,
 ):
     """Integrate in place from times[0] = 0 to times[-1]; write frame k's total density and mean
-    velocity to rho_out[k], v_out[k] and the cumulative border outflow (people) to outflow[k]."""
+    velocity to rho_out[k], v_out[k] and the cumulative border outflow (people) to outflow[k].
+
+    A cell holding less than ``rho_eps`` (1/m^2) of a class sends nothing: it keeps that mass (so
+    mass is still conserved exactly) but needs no work. Numerical diffusion would otherwise spread
+    vanishing densities over the whole grid within a few frames, and the work with them."""
     n_cls, h, w = rho.shape
     open_x = np.empty((h, w - 1), np.bool_)
     for i in range(h):
@@ -217,64 +301,32 @@ def run(
     for i in range(h - 1):
         for j in range(w):
             open_y[i, j] = free[i, j] and free[i + 1, j]
+    faces = _face_codes(open_x, open_y, h, w)
     fu = np.zeros((n_cls, h, w - 1))
     fv = np.zeros((n_cls, h - 1, w))
     flux_x = np.zeros((n_cls, h, w - 1))
     flux_y = np.zeros((n_cls, h - 1, w))
     border = np.zeros((n_cls, h, w))
-    theta = np.zeros((n_cls, h, w))
-    u_old = np.empty_like(u)
-    v_old = np.empty_like(vy)
-    vf_old = np.empty_like(v_free)
+    # The momentum step reads one buffer and writes the other (swapped every step), and only
+    # within the boxes: outside them both buffers hold the same values for the whole frame.
+    u_next = np.empty_like(u)
+    v_next = np.empty_like(vy)
+    vf_next = np.empty_like(v_free) if carry_free_speed else v_free
     shape = np.empty((h, w))
-    supply = np.ones((h, w))
+    supply = np.empty((h, w))
+    _diagram(rho, static_rho, fd_gamma, fd_rho_max, congestion_onset, shape, supply)
     _frame(rho, u, vy, static_rho, rho_eps, rho_out, v_out, 0)
     left = 0.0
     t = 0.0
     box = np.zeros((n_cls, 4), np.int64)
     for k in range(1, times.size):
-        _class_boxes(rho, u, vy, v_free, times[k] - t, dx, box)
+        _class_boxes(rho, u, vy, v_free, times[k] - t, dx, rho_eps, box)
+        u_next[:] = u
+        v_next[:] = vy
+        if carry_free_speed:
+            vf_next[:] = v_free
         while t < times[k] - 1e-12:
-            # face speeds (around each class's box: the stencil reaches one cell beyond it), and
-            # the first-order positivity step: no cell's donor outflow exceeds its mass
-            for c in range(n_cls):
-                ia, ib = max(box[c, 0] - 1, 0), min(box[c, 1] + 1, h)
-                ja, jb = max(box[c, 2] - 1, 0), min(box[c, 3] + 1, w)
-                for i in range(ia, ib):
-                    for j in range(ja, min(jb, w - 1)):
-                        fu[c, i, j] = 0.5 * (u[c, i, j] + u[c, i, j + 1]) if open_x[i, j] else 0.0
-                for i in range(ia, min(ib, h - 1)):
-                    for j in range(ja, jb):
-                        fv[c, i, j] = 0.5 * (vy[c, i, j] + vy[c, i + 1, j]) if open_y[i, j] else 0.0
-            s_mass = 1e-9
-            s_cell = 1e-9
-            for c in range(n_cls):
-                for i in range(box[c, 0], box[c, 1]):
-                    for j in range(box[c, 2], box[c, 3]):
-                        cell = abs(u[c, i, j]) + abs(vy[c, i, j])
-                        if cell > s_cell:
-                            s_cell = cell
-                        if rho[c, i, j] <= 0.0:
-                            continue
-                        out = 0.0
-                        if j + 1 < w:
-                            out += max(fu[c, i, j], 0.0)
-                        else:
-                            out += max(u[c, i, j], 0.0)
-                        if j > 0:
-                            out += max(-fu[c, i, j - 1], 0.0)
-                        else:
-                            out += max(-u[c, i, j], 0.0)
-                        if i + 1 < h:
-                            out += max(fv[c, i, j], 0.0)
-                        else:
-                            out += max(vy[c, i, j], 0.0)
-                        if i > 0:
-                            out += max(-fv[c, i - 1, j], 0.0)
-                        else:
-                            out += max(-vy[c, i, j], 0.0)
-                        if out > s_mass:
-                            s_mass = out
+            s_mass, s_cell = _face_speeds(rho, u, vy, open_x, open_y, box, rho_eps, fu, fv)
             # The MUSCL face values that would overdraw a cell are scaled in _fluxes, so the
             # second-order scheme takes the donor cell's step rather than half of it.
             step = min(cfl * dx / s_mass, cfl * dx / s_cell)
@@ -282,47 +334,25 @@ def run(
             remaining = times[k] - t
             step = remaining / np.ceil(remaining / step - 1e-9)
             r = step / dx
-            # continuity: one forward step of the face fluxes; max(., 0) only clips rounding residue
-            _supply(rho, static_rho, fd_rho_max, congestion_onset, supply)
-            _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box, r, flux_x, flux_y, border,
-                    theta)
-            for c in range(n_cls):
-                i0, i1, j0, j1 = box[c, 0], box[c, 1], box[c, 2], box[c, 3]
-                for i in range(i0, i1):
-                    for j in range(j0, j1):
-                        # only the faces _fluxes wrote this step (those outside the box are stale)
-                        net = border[c, i, j]
-                        left += step * dx * net
-                        if j + 1 < min(j1, w):
-                            net += flux_x[c, i, j]
-                        if j > j0:
-                            net -= flux_x[c, i, j - 1]
-                        if i + 1 < min(i1, h):
-                            net += flux_y[c, i, j]
-                        if i > i0:
-                            net -= flux_y[c, i - 1, j]
-                        rho[c, i, j] = max(rho[c, i, j] - r * net, 0.0)
+            _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box, r, rho_eps, flux_x, flux_y,
+                    border)
+            left += step * dx * _apply_fluxes(rho, flux_x, flux_y, border, box, r)
+            # the diagram's shape and the supply of the new densities (the next step's supply)
+            _diagram(rho, static_rho, fd_gamma, fd_rho_max, congestion_onset, shape, supply)
             # momentum: upwind transport of v (and of the walkers' free speed), then relaxation
-            u_old[:] = u
-            v_old[:] = vy
-            if carry_free_speed:
-                vf_old[:] = v_free
-            for i in range(h):
-                for j in range(w):
-                    acc = static_rho[i, j]
-                    for c in range(n_cls):
-                        acc += rho[c, i, j]
-                    # the diagram's shape depends on the total density only: once per cell, not per class
-                    shape[i, j] = _weidmann_shape(acc, fd_gamma, fd_rho_max)
-            _momentum(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, open_x, open_y, dx, step,
+            _momentum(u, vy, v_free, u_next, v_next, vf_next, ex, ey, shape, free, faces, dx, step,
                       relaxation_time, carry_free_speed, box)
+            u, u_next = u_next, u
+            vy, v_next = v_next, vy
+            if carry_free_speed:
+                v_free, vf_next = vf_next, v_free
             t += step
         _frame(rho, u, vy, static_rho, rho_eps, rho_out, v_out, k)
         outflow[k] = left
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _class_boxes(rho, u, vy, v_free, span, dx, box):
+def _class_boxes(rho, u, vy, v_free, span, dx, rho_eps, box):
     """Per class, the rows i0:i1 and columns j0:j1 its mass can reach within ``span`` s: the cells
     holding mass now, dilated by the farthest a flow at the class's largest possible speed
     (|u| + |v| now, or sqrt(2) v_f once relaxed) travels, plus 3 cells for the MUSCL stencil.
@@ -333,7 +363,7 @@ def _class_boxes(rho, u, vy, v_free, span, dx, box):
         fastest = 0.0
         for i in range(h):
             for j in range(w):
-                if rho[c, i, j] > 0.0:
+                if rho[c, i, j] > rho_eps:
                     i0 = min(i0, i)
                     i1 = max(i1, i)
                     j0 = min(j0, j)
