@@ -36,6 +36,7 @@ Numerics (finite volume on the cells of the grid):
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 from scipy import ndimage
 
@@ -134,11 +135,17 @@ def _walls(grid: FlowGrid, static_map: StaticMap | None) -> tuple[np.ndarray | N
 
 
 def _nearest_fill(values: np.ndarray, known: np.ndarray) -> np.ndarray:
-    """``values`` (H, W, ...) with every unknown cell given the value of the nearest known cell."""
+    """``values`` (H, W, ...) with every unknown cell given the value of the nearest known cell
+    (nearest by OpenCV's 5 x 5 chamfer distance, within 3 % of the Euclidean one: 10x faster than
+    an exact transform, and this runs twice per heading class and prediction)."""
     if known.all() or not known.any():
         return values
-    _, (rows, cols) = ndimage.distance_transform_edt(~known, return_indices=True)
-    return values[rows, cols]
+    _, labels = cv2.distanceTransformWithLabels(
+        (~known).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    # labels number the known cells 1..N in raster order
+    nearest = np.flatnonzero(known)[labels.ravel() - 1]
+    return values.reshape(known.size, *values.shape[2:])[nearest].reshape(values.shape)
 
 
 def _route_around_walls(
@@ -313,7 +320,6 @@ def predict_flow(
     grid = grid.coarsened(config.prediction_resolution)
     free, sdf, sdf_gradient = _walls(grid, static_map)
     kernel = dict(grid=grid, radius=config.radius, cutoff=config.cutoff, free=free)
-    rho_all, _ = density_velocity_fields(positions=crowd.positions, velocities=crowd.velocities, **kernel)
     n_frames = int(round(config.horizon / config.dt)) + 1
     times = float(t0) + config.dt * np.arange(n_frames)
     h, w = grid.shape
@@ -326,11 +332,16 @@ def predict_flow(
         heading_classes(crowd.velocities, classes=config.classes, min_speed=config.min_speed)
         if config.classes > 1 else np.zeros(len(crowd), np.int64)
     )
-    rho0, v0, e, v_free = [], [], [], []
-    static_rho = np.zeros((h, w))
+    classes = {}
     for label in np.unique(labels):
         members = crowd.subset(labels == label)
-        rho_c, v_c = density_velocity_fields(positions=members.positions, velocities=members.velocities, **kernel)
+        classes[label] = (members, *density_velocity_fields(
+            positions=members.positions, velocities=members.velocities, **kernel))
+    # the kernel is linear in the people: everyone's density is the sum of the classes'
+    rho_all = np.sum([rho_c for _, rho_c, _ in classes.values()], axis=0)
+    rho0, v0, e, v_free = [], [], [], []
+    static_rho = np.zeros((h, w))
+    for label, (members, rho_c, v_c) in classes.items():
         if config.classes > 1 and label == config.classes:  # standing: no desire to move
             static_rho = rho_c
             continue
