@@ -29,8 +29,10 @@ from mipcli.trajectories import _TrackIndex, crowd_at
 METHODS = ("pde", "frozen", "constant_velocity")
 
 
-def recording_grid(df: pd.DataFrame, *, resolution: float, margin: float = 0.5) -> FlowGrid:
-    """The grid covering every recorded position of a trajectory table plus ``margin`` m."""
+def recording_grid(df: pd.DataFrame, *, resolution: float, margin: float = 0.0) -> FlowGrid:
+    """The grid covering every recorded position of a trajectory table plus ``margin`` m (0: the
+    recorded area itself, so that people leave the grid where they leave the recording; with a
+    margin the truth loses them while every prediction still has to carry them across it)."""
     lo = df[["x_m", "y_m"]].min().to_numpy() - margin
     hi = df[["x_m", "y_m"]].max().to_numpy() + margin
     return FlowGrid.covering((lo[0], lo[1], hi[0], hi[1]), resolution=resolution)

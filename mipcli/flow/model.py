@@ -36,6 +36,8 @@ Numerics (finite volume on the cells of the grid):
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 from scipy import ndimage
@@ -62,6 +64,24 @@ def weidmann_speed(rho: np.ndarray, diagram: FundamentalDiagram, free_speed=None
 def _weidmann_shape(rho: np.ndarray, diagram: FundamentalDiagram) -> np.ndarray:
     rho = np.maximum(np.asarray(rho, dtype=float), 1e-9)
     return np.clip(1.0 - np.exp(-diagram.gamma * (1.0 / rho - 1.0 / diagram.rho_max)), 0.0, 1.0)
+
+
+# The densest cell where people are seen moving keeps at least this fraction of its free speed.
+_MOVING_SHAPE = 0.1
+
+
+def stretched_diagram(diagram: FundamentalDiagram, moving_density: float) -> FundamentalDiagram:
+    """``diagram`` with its density axis stretched by k >= 1, V'(rho) = V(rho / k) (rho_max and
+    gamma times k), so that at ``moving_density`` (1/m^2: the densest cell where the crowd is seen
+    moving) the speed is still ``_MOVING_SHAPE`` of the free speed: k = moving_density / rho_q with
+    1/rho_q = 1/rho_max - ln(1 - 0.1)/gamma (4.16 1/m^2 for Weidmann's fit). Kernel densities of a
+    packed queue exceed Weidmann's 5.4 1/m^2 jam density while the queue still moves, and a
+    diagram that stops it there freezes the queue in front of its exit."""
+    rho_q = 1.0 / (1.0 / diagram.rho_max - np.log1p(-_MOVING_SHAPE) / diagram.gamma)
+    k = max(1.0, moving_density / rho_q)
+    if k == 1.0:
+        return diagram
+    return replace(diagram, rho_max=diagram.rho_max * k, gamma=diagram.gamma * k)
 
 
 def flow_grid(
@@ -148,13 +168,30 @@ def _nearest_fill(values: np.ndarray, known: np.ndarray) -> np.ndarray:
     return values.reshape(known.size, *values.shape[2:])[nearest].reshape(values.shape)
 
 
+# A border cell counts as an exit the crowd is seen using above this outward flux (1/(m s)).
+_EXIT_FLUX = 0.05
+
+
+def _outflow_cells(flux: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """Free border cells (H, W) through which the crowd's flux (H, W, 2) leaves the grid faster
+    than _EXIT_FLUX."""
+    out = np.zeros(free.shape, bool)
+    out[:, 0] |= -flux[:, 0, 0] > _EXIT_FLUX
+    out[:, -1] |= flux[:, -1, 0] > _EXIT_FLUX
+    out[0, :] |= -flux[0, :, 1] > _EXIT_FLUX
+    out[-1, :] |= flux[-1, :, 1] > _EXIT_FLUX
+    return out & free
+
+
 def _route_around_walls(
-    e: np.ndarray, *, free: np.ndarray, grid: FlowGrid, heading: np.ndarray, lookahead: float
+    e: np.ndarray, *, free: np.ndarray, grid: FlowGrid, heading: np.ndarray, lookahead: float,
+    outflow: np.ndarray | None = None,
 ) -> np.ndarray:
     """``e`` with the cells whose direction meets a wall within ``lookahead`` m turned along the
     geodesic toward the exits: D = shortest distance through free cells (8-neighbour Dijkstra) to
     the free border cells whose outward normal n has n . heading >= -0.2 (the sides the walkers
-    can be leaving through), direction -grad D. Unchanged when there is no such exit."""
+    can be leaving through) and, when any of those is one, where the crowd is seen leaving the grid
+    (``outflow``), direction -grad D. Unchanged when there is no such exit."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
@@ -167,6 +204,8 @@ def _route_around_walls(
         if np.dot(normal, unit) >= -0.2:
             exits[cells] = True
     exits &= free
+    if outflow is not None and (exits & outflow).any():
+        exits &= outflow
     if not exits.any():
         return e
     # Directions blocked by a wall ahead.
@@ -230,6 +269,7 @@ def desired_velocity(
     free: np.ndarray | None = None,
     sdf: np.ndarray | None = None,
     sdf_gradient: np.ndarray | None = None,
+    outflow: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Desired direction e (H, W, 2) (unit or 0) and free speed v_f (H, W) m/s per cell.
 
@@ -259,7 +299,8 @@ def desired_velocity(
     if free is not None and not free.all() and config.wall_lookahead > 0 and moving.any():
         heading = crowd.velocities.mean(axis=0)
         if np.linalg.norm(heading) > 1e-9:
-            e = _route_around_walls(e, free=free, grid=grid, heading=heading, lookahead=config.wall_lookahead)
+            e = _route_around_walls(e, free=free, grid=grid, heading=heading, lookahead=config.wall_lookahead,
+                                    outflow=outflow)
     if sdf is not None and sdf_gradient is not None and config.wall_distance > 0:
         n = sdf_gradient / np.maximum(np.linalg.norm(sdf_gradient, axis=-1, keepdims=True), 1e-12)
         into = np.minimum((e * n).sum(axis=-1), 0.0)
@@ -339,6 +380,11 @@ def predict_flow(
             positions=members.positions, velocities=members.velocities, **kernel))
     # the kernel is linear in the people: everyone's density is the sum of the classes'
     rho_all = np.sum([rho_c for _, rho_c, _ in classes.values()], axis=0)
+    flux = np.sum([rho_c[..., None] * v_c for _, rho_c, v_c in classes.values()], axis=0)
+    if config.desired_speed == "calibrated":
+        moving = np.linalg.norm(flux, axis=-1) >= config.min_speed * np.maximum(rho_all, RHO_EPS)
+        config = replace(config, diagram=stretched_diagram(config.diagram, float(rho_all[moving].max(initial=0.0))))
+    outflow = _outflow_cells(flux, np.ones((h, w), bool) if free is None else free) if free is not None else None
     rho0, v0, e, v_free = [], [], [], []
     static_rho = np.zeros((h, w))
     for label, (members, rho_c, v_c) in classes.items():
@@ -347,7 +393,7 @@ def predict_flow(
             continue
         e_c, vf_c = desired_velocity(
             crowd=members, grid=grid, config=config, rho0=rho_c, v0=v_c, rho_total=rho_all, free=free, sdf=sdf,
-            sdf_gradient=sdf_gradient,
+            sdf_gradient=sdf_gradient, outflow=outflow,
         )
         rho0.append(rho_c), v0.append(v_c), e.append(e_c), v_free.append(vf_c)
     if not rho0:  # everyone stands

@@ -63,10 +63,22 @@ def median_ms(fn, repeats: int) -> tuple[float, float]:
     return 1e3 * float(np.median(wall)), 1e3 * float(np.median(cpu))
 
 
+# The barriers of the bottleneck run 040_c_56_h- (a 0.5 m wide, 1 m long exit in a 5.6 m wide
+# waiting area), as JuPedSim's getting-started guide describes that experiment's geometry; the data
+# set itself ships no geometry for it. Obstacle polygons in m; the hall around them is walkable.
+BOTTLENECK_BARRIERS = [
+    [(-0.7, -1.1), (-0.25, -1.1), (-0.25, -0.15), (-0.4, 0.0), (-2.8, 0.0), (-2.8, 6.7), (-3.05, 6.7),
+     (-3.05, -0.3), (-0.7, -0.3), (-0.7, -1.0)],
+    [(0.25, -1.1), (0.7, -1.1), (0.7, -0.3), (3.05, -0.3), (3.05, 6.7), (2.8, 6.7), (2.8, 0.0), (0.4, 0.0),
+     (0.25, -0.15), (0.25, -1.1)],
+]
+BOTTLENECK_HALL = (-3.5, -2.0, 3.5, 8.0)
+
 RECORDINGS = {  # label: (trajectories, step between start times (s), geometry or None)
     "ETH hotel": ("eth_ucy/biwi_hotel.txt", 2.0, None),
     "UCY zara01": ("eth_ucy/crowds_zara01.txt", 2.0, None),
-    "Juelich bottleneck": ("juelich/bottleneck_040_c_56_h-.txt", 2.0, None),
+    "Juelich bottleneck, no map": ("juelich/bottleneck_040_c_56_h-.txt", 2.0, None),
+    "Juelich bottleneck, walls": ("juelich/bottleneck_040_c_56_h-.txt", 2.0, "barriers"),
     "Juelich corridor": ("juelich/corridor_uni_UNI_CORR_500_01.txt", 2.0, None),
     "Juelich corner, no map": ("juelich/corner_traj_16fps.txt", 2.0, None),
     "Juelich corner, walls": ("juelich/corner_traj_16fps.txt", 2.0, "juelich/corner_geo.xml"),
@@ -83,13 +95,18 @@ def accuracy(data: Path, img: Path) -> None:
     import pandas as pd
 
     from mipcli.flow.evaluation import prediction_errors, summarise
+    from mipcli.geometry import StaticMap
     from mipcli.trajectories import crowd_at, frame_times, read_jps_geometry, read_trajectories
 
     cfg = FlowConfig()
     tables = {}
     for label, (name, step, geometry) in RECORDINGS.items():
         df = read_trajectories(data / name)
-        smap = None if geometry is None else read_jps_geometry(data / geometry, inside=df[["x_m", "y_m"]].to_numpy())
+        if geometry == "barriers":
+            smap = StaticMap.from_polygons([np.array(b) for b in BOTTLENECK_BARRIERS], bounds=BOTTLENECK_HALL,
+                                           resolution=0.05)
+        else:
+            smap = None if geometry is None else read_jps_geometry(data / geometry, inside=df[["x_m", "y_m"]].to_numpy())
         ts = frame_times(df)
         t = time.perf_counter()
         errors = prediction_errors(df, config=cfg, t0s=np.arange(ts[0] + 1.0, ts[-1] - 8.0, step), static_map=smap)
