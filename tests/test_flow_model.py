@@ -216,3 +216,48 @@ def test_prediction_rejects_bad_queries_and_arrays():
         FlowPrediction(t0=0.0, times=np.array([0.0, 1.0]), grid=pred.grid, rho=pred.rho[:1], v=pred.v[:1])
     with pytest.raises(DataError, match="increase"):
         FlowPrediction(t0=0.0, times=np.array([1.0, 0.0]), grid=pred.grid, rho=pred.rho[:2], v=pred.v[:2])
+
+
+# -- the diagram against a packed, moving queue; exits where people are seen leaving ---------------
+def test_stretched_diagram_keeps_the_densest_moving_cell_at_a_tenth_of_free_speed():
+    from mipcli.flow.model import stretched_diagram
+
+    weidmann = FundamentalDiagram()
+    assert stretched_diagram(weidmann, 3.0) is weidmann  # V(3) is 0.34 v_f already: nothing to stretch
+    stretched = stretched_diagram(weidmann, 6.34)
+    k = stretched.rho_max / weidmann.rho_max
+    assert k == pytest.approx(stretched.gamma / weidmann.gamma)
+    assert k == pytest.approx(6.34 / 4.16, rel=2e-3)
+    assert weidmann_speed(np.array(6.34), stretched) == pytest.approx(0.1 * weidmann.free_speed, rel=1e-9)
+    # V'(rho) = V(rho / k): the same curve on a stretched density axis
+    assert weidmann_speed(np.array(2.0 * k), stretched) == pytest.approx(weidmann_speed(np.array(2.0), weidmann))
+
+
+def test_a_queue_packed_beyond_weidmanns_jam_density_keeps_creeping_forward():
+    # 8 x 8 people 0.4 m apart (kernel density ~6 1/m^2 inside, above rho_max = 5.4) at 0.15 m/s
+    queue = block((10.0, 10.0), n_side=8, spacing=0.4, velocity=(0.15, 0.0))
+    cfg = FlowConfig(horizon=4.0, classes=1)
+    pred = predict_flow(crowd=queue, t0=0.0, config=cfg, region=(0.0, 0.0, 20.0, 20.0))
+    assert pred.rho[0].max() > 5.4
+    moved = centroid(pred, -1)[0] - centroid(pred, 0)[0]
+    # the kernel's queue moves on at about its observed pace instead of stopping at the jam density
+    assert 0.42 < moved < 0.8  # 0.6 m at 0.15 m/s; without the stretch 0.34 m
+
+
+def test_walkers_blocked_by_a_wall_are_routed_to_where_the_crowd_is_seen_leaving():
+    from mipcli.flow.model import _route_around_walls
+
+    # 10 x 10 m, a wall across y = 5 with a 1 m gap at x = 5; the left border is open above it too
+    grid = FlowGrid(origin=(0.0, 0.0), resolution=0.5, shape=(20, 20))
+    free = np.ones(grid.shape, bool)
+    free[10, :] = False
+    free[10, 9:11] = True
+    e = np.zeros(grid.shape + (2,))
+    e[..., 1] = -1.0  # everyone wants to go down (-y)
+    leaving = np.zeros(grid.shape, bool)
+    leaving[0, 8:12] = True  # people are seen leaving through the bottom border below the gap
+    at = grid.cell_of(np.array([1.25, 6.25]))
+    sides = _route_around_walls(e, free=free, grid=grid, heading=np.array([0.0, -1.0]), lookahead=4.0)
+    seen = _route_around_walls(e, free=free, grid=grid, heading=np.array([0.0, -1.0]), lookahead=4.0, outflow=leaving)
+    assert sides[at[0], at[1], 0] < -0.5  # without evidence: out through the nearest open side, the left border
+    assert seen[at[0], at[1], 0] > 0.5  # with it: along the wall toward the gap
