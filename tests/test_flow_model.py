@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from mipcli.errors import DataError
 from mipcli.flow import (
     FlowConfig,
+    density_velocity_fields,
     FlowGrid,
     FundamentalDiagram,
     flow_grid,
@@ -112,8 +113,9 @@ def test_walls_stop_the_flow_and_hold_no_density():
     speed=st.floats(0.0, 2.5),
     walls=st.booleans(),
     mode=st.sampled_from(["calibrated", "weidmann"]),
+    scheme=st.sampled_from(["muscl", "split", "upwind"]),
 )
-def test_property_mass_is_conserved_up_to_outflow_and_density_stays_non_negative(n, seed, speed, walls, mode):
+def test_property_mass_is_conserved_up_to_outflow_and_density_stays_non_negative(n, seed, speed, walls, mode, scheme):
     rng = np.random.default_rng(seed)
     pos = rng.uniform(-4, 4, (n, 2))
     angle = rng.uniform(0, 2 * math.pi, n)
@@ -122,7 +124,7 @@ def test_property_mass_is_conserved_up_to_outflow_and_density_stays_non_negative
     if walls:
         polys = [rng.uniform(-4, 4, 2) + np.array([[0, 0], [1.5, 0], [1.5, 0.6], [0, 0.6]]) for _ in range(3)]
         smap = StaticMap.from_polygons(polys, bounds=(-5, -5, 5, 5), resolution=0.1)
-    cfg = FlowConfig(horizon=3.0, dt=0.5, resolution=0.25, desired_speed=mode)
+    cfg = FlowConfig(horizon=3.0, dt=0.5, resolution=0.25, desired_speed=mode, scheme=scheme)
     pred = predict_flow(crowd=crowd(pos, vel), t0=0.0, config=cfg, static_map=smap, region=(-5, -5, 5, 5))
     assert (pred.rho >= 0).all()
     mass = pred.mass()
@@ -261,3 +263,18 @@ def test_walkers_blocked_by_a_wall_are_routed_to_where_the_crowd_is_seen_leaving
     seen = _route_around_walls(e, free=free, grid=grid, heading=np.array([0.0, -1.0]), lookahead=4.0, outflow=leaving)
     assert sides[at[0], at[1], 0] < -0.5  # without evidence: out through the nearest open side, the left border
     assert seen[at[0], at[1], 0] > 0.5  # with it: along the wall toward the gap
+
+
+@pytest.mark.parametrize("resolution", [0.25, 0.5])
+def test_split_sweeps_smear_a_diagonal_walker_less(resolution):
+    walker = crowd([[5.0, 5.0]], [[0.92, 0.92]])  # 1.3 m/s at 45 degrees
+
+    def error_after_1s(scheme):
+        cfg = FlowConfig(prediction_resolution=resolution, scheme=scheme, horizon=2.0)
+        pred = predict_flow(crowd=walker, t0=0.0, config=cfg, region=(0.0, 0.0, 20.0, 20.0))
+        truth, _ = density_velocity_fields(positions=walker.positions + 0.92, velocities=walker.velocities,
+                                           grid=pred.grid, radius=cfg.radius)
+        return np.abs(pred.frame_at(1.0)[0] - truth).sum() * pred.grid.cell_area
+
+    unsplit, split = error_after_1s("muscl"), error_after_1s("split")
+    assert split < 0.8 * unsplit  # measured: 0.27 vs 0.36 on 0.5 m cells, 0.07 vs 0.22 on 0.25 m

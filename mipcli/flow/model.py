@@ -427,7 +427,8 @@ def integrate(
     directions (C, H, W, 2) and free speeds (C, H, W), plus a standing density ``static_rho``
     (H, W) that only slows the others down; return the total rho (K, H, W) and mean v (K, H, W, 2)
     (float32) at ``times`` (K,) s after the start (times[0] = 0), and the cumulative outflow (K,) in
-    people. ``scheme`` ``"muscl"`` (Koren-limited MUSCL-Hancock face values) or ``"upwind"``."""
+    people. ``scheme`` ``"muscl"`` (Koren-limited MUSCL-Hancock face values), ``"split"`` (the same
+    in x and y sweeps, Strang-alternated) or ``"upwind"``."""
     rho = np.array(rho0, dtype=float, ndmin=3)
     c, h, w = rho.shape
     v0 = np.asarray(v0, dtype=float).reshape(c, h, w, 2)
@@ -452,9 +453,9 @@ def integrate(
     outflow = np.zeros(n_frames)
     solver.run(
         rho, u, vy, v_free, np.ascontiguousarray(e[..., 0]), np.ascontiguousarray(e[..., 1]), static_rho, free,
-        np.asarray(times, float), float(resolution), float(relaxation_time), float(cfl), scheme == "muscl",
+        np.asarray(times, float), float(resolution), float(relaxation_time), float(cfl), scheme != "upwind",
         carry_free_speed, float(diagram.gamma), float(diagram.rho_max), float(congestion_onset), RHO_EPS,
-        rho_out, v_out, outflow,
+        scheme == "split", rho_out, v_out, outflow,
     )
     return rho_out, v_out, outflow
 

@@ -32,8 +32,8 @@ def _face_value(centre, behind, ahead, has_behind, second_order, hancock):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box, r, rho_eps, flux_x, flux_y,
-            border):
+def _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box, r, rho_eps, do_x, do_y,
+            flux_x, flux_y, border):
     """Face fluxes (1/(m s)) of one step into ``flux_x`` (C, H, W - 1) and ``flux_y`` (C, H - 1, W),
     and the border outflow into ``border`` (C, H, W); each face is written by its upwind cell (the
     left or lower one when the face speed is 0), so every face between two cells of a class's box
@@ -61,10 +61,10 @@ def _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box,
                 left = j > 0
                 up = i + 1 < h
                 down = i > 0
-                s_e = fu[c, i, j] if right else 0.0
-                s_w = fu[c, i, j - 1] if left else 0.0
-                s_n = fv[c, i, j] if up else 0.0
-                s_s = fv[c, i - 1, j] if down else 0.0
+                s_e = fu[c, i, j] if do_x and right else 0.0
+                s_w = fu[c, i, j - 1] if do_x and left else 0.0
+                s_n = fv[c, i, j] if do_y and up else 0.0
+                s_s = fv[c, i - 1, j] if do_y and down else 0.0
                 if q > rho_eps:  # see run: a cell below rho_eps sends nothing
                     if s_e > 0.0:
                         east = s_e * supply[i, j + 1] * _face_value(
@@ -83,13 +83,13 @@ def _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box,
                             q, rho[c, i + 1, j] if up else 0.0, rho[c, i - 1, j], up and open_y[i, j],
                             second_order, 0.5 * (1.0 + s_s * r))
                     if free[i, j]:  # the border: nothing flows in
-                        if not right and u[c, i, j] > 0.0:
+                        if do_x and not right and u[c, i, j] > 0.0:
                             edge += u[c, i, j] * q
-                        if not left and u[c, i, j] < 0.0:
+                        if do_x and not left and u[c, i, j] < 0.0:
                             edge -= u[c, i, j] * q
-                        if not up and vy[c, i, j] > 0.0:
+                        if do_y and not up and vy[c, i, j] > 0.0:
                             edge += vy[c, i, j] * q
-                        if not down and vy[c, i, j] < 0.0:
+                        if do_y and not down and vy[c, i, j] < 0.0:
                             edge -= vy[c, i, j] * q
                     sent = r * (east + west + north + south + edge)
                     if sent > q:
@@ -100,13 +100,13 @@ def _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box,
                         south *= theta
                         edge *= theta
                 border[c, i, j] = edge
-                if right and s_e >= 0.0:
+                if do_x and right and s_e >= 0.0:
                     flux_x[c, i, j] = east
-                if left and s_w < 0.0:
+                if do_x and left and s_w < 0.0:
                     flux_x[c, i, j - 1] = -west
-                if up and s_n >= 0.0:
+                if do_y and up and s_n >= 0.0:
                     flux_y[c, i, j] = north
-                if down and s_s < 0.0:
+                if do_y and down and s_s < 0.0:
                     flux_y[c, i - 1, j] = -south
 
 
@@ -221,7 +221,7 @@ def _momentum(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, faces, d
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _face_speeds(rho, u, vy, open_x, open_y, box, rho_eps, fu, fv):
+def _face_speeds(rho, u, vy, open_x, open_y, box, rho_eps, split, fu, fv):
     """Face speeds into ``fu``, ``fv`` (the mean of the two cells' velocities, 0 through a face
     touching a wall) around each class's box (the stencil reaches one cell beyond it), and the
     speeds that bound the step: the largest sum of outward face speeds of a cell holding mass (the
@@ -247,17 +247,18 @@ def _face_speeds(rho, u, vy, open_x, open_y, box, rho_eps, fu, fv):
                     s_cell = cell
                 if rho[c, i, j] <= rho_eps:
                     continue
-                out = max(fu[c, i, j], 0.0) if j + 1 < w else max(u[c, i, j], 0.0)
-                out += max(-fu[c, i, j - 1], 0.0) if j > 0 else max(-u[c, i, j], 0.0)
-                out += max(fv[c, i, j], 0.0) if i + 1 < h else max(vy[c, i, j], 0.0)
-                out += max(-fv[c, i - 1, j], 0.0) if i > 0 else max(-vy[c, i, j], 0.0)
+                out_x = max(fu[c, i, j], 0.0) if j + 1 < w else max(u[c, i, j], 0.0)
+                out_x += max(-fu[c, i, j - 1], 0.0) if j > 0 else max(-u[c, i, j], 0.0)
+                out_y = max(fv[c, i, j], 0.0) if i + 1 < h else max(vy[c, i, j], 0.0)
+                out_y += max(-fv[c, i - 1, j], 0.0) if i > 0 else max(-vy[c, i, j], 0.0)
+                out = max(out_x, out_y) if split else out_x + out_y
                 if out > s_mass:
                     s_mass = out
     return s_mass, s_cell
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _apply_fluxes(rho, flux_x, flux_y, border, box, r):
+def _apply_fluxes(rho, flux_x, flux_y, border, box, r, do_x, do_y):
     """One forward step rho -= r * net outflow over the faces _fluxes wrote this step (those at or
     beyond a box's edge are stale); max(., 0) only clips rounding residue. Returns the border
     outflow rate (1/(m s) summed over border cells)."""
@@ -269,14 +270,16 @@ def _apply_fluxes(rho, flux_x, flux_y, border, box, r):
             for j in range(j0, j1):
                 net = border[c, i, j]
                 left += net
-                if j + 1 < j1:
-                    net += flux_x[c, i, j]
-                if j > j0:
-                    net -= flux_x[c, i, j - 1]
-                if i + 1 < i1:
-                    net += flux_y[c, i, j]
-                if i > i0:
-                    net -= flux_y[c, i - 1, j]
+                if do_x:
+                    if j + 1 < j1:
+                        net += flux_x[c, i, j]
+                    if j > j0:
+                        net -= flux_x[c, i, j - 1]
+                if do_y:
+                    if i + 1 < i1:
+                        net += flux_y[c, i, j]
+                    if i > i0:
+                        net -= flux_y[c, i - 1, j]
                 rho[c, i, j] = max(rho[c, i, j] - r * net, 0.0)
     return left
 
@@ -284,10 +287,16 @@ def _apply_fluxes(rho, flux_x, flux_y, border, box, r):
 @nb.njit(cache=True, error_model="numpy")
 def run(
     rho, u, vy, v_free, ex, ey, static_rho, free, times, dx, relaxation_time, cfl, second_order,
-    carry_free_speed, fd_gamma, fd_rho_max, congestion_onset, rho_eps, rho_out, v_out, outflow,
+    carry_free_speed, fd_gamma, fd_rho_max, congestion_onset, rho_eps, split, rho_out, v_out, outflow,
 ):
     """Integrate in place from times[0] = 0 to times[-1]; write frame k's total density and mean
     velocity to rho_out[k], v_out[k] and the cumulative border outflow (people) to outflow[k].
+
+    With ``split`` the continuity step is two 1-D sweeps, x then y and y then x on alternate steps
+    (Strang), each through the faces of one axis with its own positivity scaling: the unsplit
+    step through all four faces at once has no corner coupling and smears a diagonal flow (a lone
+    walker at 45 degrees: density error after 1 s 0.36 per person unsplit, 0.27 split on 0.5 m
+    cells; 0.22 and 0.07 on 0.25 m cells), at the cost of a second pass.
 
     A cell holding less than ``rho_eps`` (1/m^2) of a class sends nothing: it keeps that mass (so
     mass is still conserved exactly) but needs no work. Numerical diffusion would otherwise spread
@@ -318,6 +327,7 @@ def run(
     _frame(rho, u, vy, static_rho, rho_eps, rho_out, v_out, 0)
     left = 0.0
     t = 0.0
+    n_steps = 0
     box = np.zeros((n_cls, 4), np.int64)
     for k in range(1, times.size):
         _class_boxes(rho, u, vy, v_free, times[k] - t, dx, rho_eps, box)
@@ -326,7 +336,7 @@ def run(
         if carry_free_speed:
             vf_next[:] = v_free
         while t < times[k] - 1e-12:
-            s_mass, s_cell = _face_speeds(rho, u, vy, open_x, open_y, box, rho_eps, fu, fv)
+            s_mass, s_cell = _face_speeds(rho, u, vy, open_x, open_y, box, rho_eps, split, fu, fv)
             # The MUSCL face values that would overdraw a cell are scaled in _fluxes, so the
             # second-order scheme takes the donor cell's step rather than half of it.
             step = min(cfl * dx / s_mass, cfl * dx / s_cell)
@@ -334,9 +344,18 @@ def run(
             remaining = times[k] - t
             step = remaining / np.ceil(remaining / step - 1e-9)
             r = step / dx
-            _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box, r, rho_eps, flux_x, flux_y,
-                    border)
-            left += step * dx * _apply_fluxes(rho, flux_x, flux_y, border, box, r)
+            if split:
+                first_x = n_steps % 2 == 0  # Strang: x then y, then y then x
+                for sweep in range(2):
+                    do_x = (sweep == 0) == first_x
+                    _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box, r, rho_eps, do_x,
+                            not do_x, flux_x, flux_y, border)
+                    left += step * dx * _apply_fluxes(rho, flux_x, flux_y, border, box, r, do_x, not do_x)
+            else:
+                _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box, r, rho_eps, True, True,
+                        flux_x, flux_y, border)
+                left += step * dx * _apply_fluxes(rho, flux_x, flux_y, border, box, r, True, True)
+            n_steps += 1
             # the diagram's shape and the supply of the new densities (the next step's supply)
             _diagram(rho, static_rho, fd_gamma, fd_rho_max, congestion_onset, shape, supply)
             # momentum: upwind transport of v (and of the walkers' free speed), then relaxation
