@@ -55,6 +55,8 @@ def run(n: int, m: int, cycles: int, warmup: int, fdp: bool, safety: bool = True
         cfg = replace(cfg, idp=replace(cfg.idp, wasserstein=wasserstein))
     if not safety:  # every candidate reaches IDP (the worst case for the TID batch)
         cfg = replace(cfg, safety=replace(cfg.safety, passive=False))
+    if fdp:  # the first call loads the compiled solver from numba's cache (0.2-0.3 s): not a per-map cost
+        predict_flow(crowd=crowd, t0=0.0, robot=np.zeros(2), goal=goal)
     t0 = time.perf_counter()
     flow = predict_flow(crowd=crowd, t0=0.0, robot=np.zeros(2), goal=goal) if fdp else None
     flow_ms = 1e3 * (time.perf_counter() - t0)
