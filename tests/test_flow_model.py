@@ -73,6 +73,8 @@ def test_standing_people_stay_put():
     c = block((0.0, 0.0), velocity=(0.0, 0.0))
     pred = predict_flow(crowd=c, t0=0.0, config=FlowConfig(horizon=4.0), region=(-5.0, -5.0, 5.0, 5.0))
     assert np.abs(pred.rho[-1] - pred.rho[0]).max() < 1e-6
+    # nothing bounds the step when nothing moves: one step per frame, not an infinite one
+    assert np.isfinite(pred.rho).all() and np.isfinite(pred.v).all()
 
 
 def test_outflow_accounts_for_people_leaving_the_grid():
@@ -114,8 +116,11 @@ def test_walls_stop_the_flow_and_hold_no_density():
     walls=st.booleans(),
     mode=st.sampled_from(["calibrated", "weidmann"]),
     scheme=st.sampled_from(["muscl", "split", "upwind"]),
+    momentum=st.sampled_from(["semi-lagrangian", "upwind"]),
 )
-def test_property_mass_is_conserved_up_to_outflow_and_density_stays_non_negative(n, seed, speed, walls, mode, scheme):
+def test_property_mass_is_conserved_up_to_outflow_and_density_stays_non_negative(
+    n, seed, speed, walls, mode, scheme, momentum
+):
     rng = np.random.default_rng(seed)
     pos = rng.uniform(-4, 4, (n, 2))
     angle = rng.uniform(0, 2 * math.pi, n)
@@ -124,7 +129,7 @@ def test_property_mass_is_conserved_up_to_outflow_and_density_stays_non_negative
     if walls:
         polys = [rng.uniform(-4, 4, 2) + np.array([[0, 0], [1.5, 0], [1.5, 0.6], [0, 0.6]]) for _ in range(3)]
         smap = StaticMap.from_polygons(polys, bounds=(-5, -5, 5, 5), resolution=0.1)
-    cfg = FlowConfig(horizon=3.0, dt=0.5, resolution=0.25, desired_speed=mode, scheme=scheme)
+    cfg = FlowConfig(horizon=3.0, dt=0.5, resolution=0.25, desired_speed=mode, scheme=scheme, momentum=momentum)
     pred = predict_flow(crowd=crowd(pos, vel), t0=0.0, config=cfg, static_map=smap, region=(-5, -5, 5, 5))
     assert (pred.rho >= 0).all()
     mass = pred.mass()
@@ -270,7 +275,7 @@ def test_split_sweeps_smear_a_diagonal_walker_less(resolution):
     walker = crowd([[5.0, 5.0]], [[0.92, 0.92]])  # 1.3 m/s at 45 degrees
 
     def error_after_1s(scheme):
-        cfg = FlowConfig(prediction_resolution=resolution, scheme=scheme, horizon=2.0)
+        cfg = FlowConfig(prediction_resolution=resolution, scheme=scheme, momentum="upwind", horizon=2.0)
         pred = predict_flow(crowd=walker, t0=0.0, config=cfg, region=(0.0, 0.0, 20.0, 20.0))
         truth, _ = density_velocity_fields(positions=walker.positions + 0.92, velocities=walker.velocities,
                                            grid=pred.grid, radius=cfg.radius)
@@ -278,3 +283,17 @@ def test_split_sweeps_smear_a_diagonal_walker_less(resolution):
 
     unsplit, split = error_after_1s("muscl"), error_after_1s("split")
     assert split < 0.8 * unsplit  # measured: 0.27 vs 0.36 on 0.5 m cells, 0.07 vs 0.22 on 0.25 m
+
+
+def test_a_step_with_nothing_left_to_move_stays_finite():
+    # no mass (the last walkers have left, or never came): nothing bounds the step, and a frame
+    # interval much shorter than the unbounded step must still be taken as one step, not 0 steps
+    from mipcli.flow.model import integrate
+
+    h, w = 6, 8
+    rho, v, outflow = integrate(
+        rho0=np.zeros((1, h, w)), v0=np.zeros((1, h, w, 2)), times=np.array([0.0, 0.3, 0.6]), resolution=0.5,
+        desired_direction=np.zeros((1, h, w, 2)), free_speed=np.zeros((1, h, w)), diagram=FundamentalDiagram(),
+        relaxation_time=1.0,
+    )
+    assert np.isfinite(rho).all() and np.isfinite(v).all() and (rho == 0).all() and (outflow == 0).all()

@@ -41,8 +41,11 @@ class FlowConfig:
     cost of the solver goes with the cube of 1/resolution), ``horizon`` (s) of stored frames every
     ``dt``; the solver sub-steps at ``cfl`` times its positivity limit with ``scheme``
     ``"muscl"`` (second order, Koren-limited MUSCL-Hancock through all faces at once),
-    ``"split"`` (the same in alternating x and y sweeps: less smearing of diagonal flows, about
-    10 % slower) or ``"upwind"`` (first order, donor cell). The momentum source relaxes v toward the desired velocity
+    ``"split"`` (the same in alternating x and y sweeps: less smearing of diagonal flows) or
+    ``"upwind"`` (first order, donor cell); ``momentum`` ``"semi-lagrangian"`` (velocities taken
+    from where the flow comes from, bilinearly: stable at any step, so only the mass bounds it) or
+    ``"upwind"`` (first-order upwind differences, the step also bounded by every cell's |u| + |v|).
+    The momentum source relaxes v toward the desired velocity
     V_des(x, rho) e(x) in ``relaxation_time``; e(x) is the observed flow direction smoothed with
     kernel radius ``desired_radius`` (where it moves faster than ``min_speed``; elsewhere the
     nearest such direction), routed around walls it would meet within ``wall_lookahead`` (the
@@ -73,7 +76,8 @@ class FlowConfig:
     horizon: float = 8.0
     dt: float = 0.5
     cfl: float = 0.9
-    scheme: Literal["muscl", "split", "upwind"] = "muscl"
+    scheme: Literal["muscl", "split", "upwind"] = "split"
+    momentum: Literal["semi-lagrangian", "upwind"] = "semi-lagrangian"
     relaxation_time: float = 1.0
     classes: int = 4
     congestion_onset: float = 0.5

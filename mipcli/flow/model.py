@@ -16,22 +16,27 @@ Numerics (finite volume on the cells of the grid):
 - continuity: upwind fluxes F = q_face u_face through each face (u_face the mean of the two cells'
   velocities, 0 through a face touching a wall); q_face the upwind cell's density (``upwind``,
   donor cell) or that plus half its Koren-limited slope times (1 - Courant number of the face)
-  (``muscl``: MUSCL-Hancock, second order in space and time); one forward step with sub-steps
-  dt <= cfl * dx / max over cells with mass of the sum of outward face speeds; a cell whose
-  outgoing MUSCL fluxes would still exceed its mass (face values reach 2 rho on the steep side of
-  a bump) has them scaled down to exactly its mass. Every cell then loses at most all its mass in
-  a step, so rho stays >= 0; every face flux leaves one cell and
-  enters its neighbour, so the total mass changes only by the flux through the grid's border
-  (recorded as ``outflow``). Nothing enters from outside the grid.
+  (``muscl``, ``split``: MUSCL-Hancock, second order in space and time). ``split`` (default)
+  takes each step as an x sweep and a y sweep, alternating their order (Strang); the others go
+  through all four faces at once. Sub-steps dt <= cfl * dx / s, s the largest sum of outward face
+  speeds of a cell with mass (per axis when split); a cell whose outgoing MUSCL fluxes would still
+  exceed its mass (face values reach 2 rho on the steep side of a bump) has them scaled down to
+  exactly its mass. Every cell then loses at most all its mass in a step, so rho stays >= 0;
+  every face flux leaves one cell and enters its neighbour, so the total mass changes only by the
+  flux through the grid's border (recorded as ``outflow``). Nothing enters from outside the grid.
 - congestion: each face flux is multiplied by the receiving cell's supply factor, 1 up to
   ``congestion_onset`` * rho_max of total density and falling linearly to 0 at rho_max (a cell
   transmission model's supply, Daganzo 1994). The relaxation lets velocities lag behind the
   diagram, and without a supply limit colliding streams pile up far beyond any real density.
-- momentum: upwind differences for (v . grad) v (zero gradient at the border and against walls),
-  then the relaxation, implicitly: v <- (v* + (dt/tau) V_des e) / (1 + dt/tau).
+- momentum (``semi-lagrangian``, default): v* = v_old(x - v dt), bilinear between the four
+  cells around the departure point (a wall cell counts as this cell: zero gradient into walls),
+  stable at any step; (``upwind``) first-order upwind differences for (v . grad) v, zero gradient
+  at the border and against walls, which also bound the step by every cell's |u| + |v| dt/dx <=
+  cfl. Then the relaxation, implicitly: v <- (v* + (dt/tau) V_des e) / (1 + dt/tau), and walls as
+  slip boundaries.
 - the calibrated free speed v_f is a property of the walkers, not of the place: it is carried with
-  the flow, d_t v_f + v . grad v_f = 0 (same upwind differences), so that a group keeps its pace
-  as it moves instead of taking on the pace calibrated for the cells it enters.
+  the flow, d_t v_f + v . grad v_f = 0 (same transport as v), so that a group keeps its pace as it
+  moves instead of taking on the pace calibrated for the cells it enters.
 """
 
 from __future__ import annotations
@@ -401,7 +406,7 @@ def predict_flow(
     rho, v, outflow = integrate(
         rho0=np.stack(rho0), v0=np.stack(v0), times=times - float(t0), resolution=grid.resolution,
         desired_direction=np.stack(e), free_speed=np.stack(v_free), diagram=config.diagram,
-        relaxation_time=config.relaxation_time, cfl=config.cfl, scheme=config.scheme,
+        relaxation_time=config.relaxation_time, cfl=config.cfl, scheme=config.scheme, momentum=config.momentum,
         congestion_onset=config.congestion_onset, free=free, static_rho=static_rho,
     )
     return FlowPrediction(t0=float(t0), times=times, grid=grid, rho=rho, v=v, outflow=outflow)
@@ -418,7 +423,8 @@ def integrate(
     diagram: FundamentalDiagram,
     relaxation_time: float,
     cfl: float = 0.9,
-    scheme: str = "muscl",
+    scheme: str = "split",
+    momentum: str = "semi-lagrangian",
     congestion_onset: float = 0.5,
     free: np.ndarray | None = None,
     static_rho: np.ndarray | None = None,
@@ -428,7 +434,8 @@ def integrate(
     (H, W) that only slows the others down; return the total rho (K, H, W) and mean v (K, H, W, 2)
     (float32) at ``times`` (K,) s after the start (times[0] = 0), and the cumulative outflow (K,) in
     people. ``scheme`` ``"muscl"`` (Koren-limited MUSCL-Hancock face values), ``"split"`` (the same
-    in x and y sweeps, Strang-alternated) or ``"upwind"``."""
+    in x and y sweeps, Strang-alternated) or ``"upwind"``; ``momentum`` ``"semi-lagrangian"`` or
+    ``"upwind"``."""
     rho = np.array(rho0, dtype=float, ndmin=3)
     c, h, w = rho.shape
     v0 = np.asarray(v0, dtype=float).reshape(c, h, w, 2)
@@ -455,7 +462,7 @@ def integrate(
         rho, u, vy, v_free, np.ascontiguousarray(e[..., 0]), np.ascontiguousarray(e[..., 1]), static_rho, free,
         np.asarray(times, float), float(resolution), float(relaxation_time), float(cfl), scheme != "upwind",
         carry_free_speed, float(diagram.gamma), float(diagram.rho_max), float(congestion_onset), RHO_EPS,
-        scheme == "split", rho_out, v_out, outflow,
+        scheme == "split", momentum == "semi-lagrangian", rho_out, v_out, outflow,
     )
     return rho_out, v_out, outflow
 
@@ -463,7 +470,8 @@ def integrate(
 def model_description(config: FlowConfig) -> str:
     """One line naming how the predicted frames are made (written with them)."""
     return (
-        f"continuity+momentum finite volume ({config.scheme}, {config.prediction_resolution:g} m cells), "
+        f"continuity+momentum finite volume ({config.scheme}, {config.momentum} momentum, "
+        f"{config.prediction_resolution:g} m cells), "
         f"Weidmann 1993 diagram ({config.desired_speed} free speed), {config.classes} heading classes, "
         f"tau {config.relaxation_time:g} s, supply from {config.congestion_onset:g} rho_max"
     )

@@ -167,6 +167,73 @@ def _face_codes(open_x, open_y, h, w):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _momentum_sl(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, faces, dx, step, relaxation_time,
+                 carry_free_speed, box):
+    """One step of the momentum equation (and of the free speeds' transport), semi-Lagrangian:
+    each cell takes the old velocity (and free speed) found, by bilinear interpolation, where the
+    flow comes from, x - v dt, then the implicit relaxation toward V_des e = v_f shape e. Stable at
+    any step (1-D and at a Courant number up to 1 it is exactly the donor-cell update), so the
+    velocities of empty cells do not bound the step; within each class's ``box``."""
+    n_cls, h, w = u.shape
+    a = step / relaxation_time
+    keep = 1.0 / (1.0 + a)
+    r = step / dx
+    for c in range(n_cls):
+        for i in range(box[c, 0], box[c, 1]):
+            for j in range(box[c, 2], box[c, 3]):
+                if not free[i, j]:
+                    u[c, i, j] = 0.0
+                    vy[c, i, j] = 0.0
+                    continue
+                code = faces[i, j]
+                uu = u_old[c, i, j]
+                vv = v_old[c, i, j]
+                # the departure point x - v dt in cell units, clamped to the grid; its four corners,
+                # a corner in a wall taking this cell's value (zero gradient into walls)
+                y = min(max(i - vv * r, 0.0), h - 1.0)
+                x = min(max(j - uu * r, 0.0), w - 1.0)
+                i0 = min(int(y), h - 2)
+                j0 = min(int(x), w - 2)
+                fy = y - i0
+                fx = x - j0
+                w00 = (1.0 - fy) * (1.0 - fx)
+                w01 = (1.0 - fy) * fx
+                w10 = fy * (1.0 - fx)
+                w11 = fy * fx
+                own = 0.0
+                if not free[i0, j0]:
+                    own += w00
+                    w00 = 0.0
+                if not free[i0, j0 + 1]:
+                    own += w01
+                    w01 = 0.0
+                if not free[i0 + 1, j0]:
+                    own += w10
+                    w10 = 0.0
+                if not free[i0 + 1, j0 + 1]:
+                    own += w11
+                    w11 = 0.0
+                nu = (w00 * u_old[c, i0, j0] + w01 * u_old[c, i0, j0 + 1] + w10 * u_old[c, i0 + 1, j0]
+                      + w11 * u_old[c, i0 + 1, j0 + 1] + own * uu)
+                nv = (w00 * v_old[c, i0, j0] + w01 * v_old[c, i0, j0 + 1] + w10 * v_old[c, i0 + 1, j0]
+                      + w11 * v_old[c, i0 + 1, j0 + 1] + own * vv)
+                if carry_free_speed:
+                    v_free[c, i, j] = (w00 * vf_old[c, i0, j0] + w01 * vf_old[c, i0, j0 + 1]
+                                       + w10 * vf_old[c, i0 + 1, j0] + w11 * vf_old[c, i0 + 1, j0 + 1]
+                                       + own * vf_old[c, i, j])
+                target = a * v_free[c, i, j] * shape[i, j]
+                nu = (nu + target * ex[c, i, j]) * keep
+                nv = (nv + target * ey[c, i, j]) * keep
+                if code > _ALL_OPEN:  # walls are slip boundaries: no velocity into a closed face
+                    if (nu > 0.0 and code & _EAST_WALL) or (nu < 0.0 and code & _WEST_WALL):
+                        nu = 0.0
+                    if (nv > 0.0 and code & _NORTH_WALL) or (nv < 0.0 and code & _SOUTH_WALL):
+                        nv = 0.0
+                u[c, i, j] = nu
+                vy[c, i, j] = nv
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _momentum(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, faces, dx, step, relaxation_time,
               carry_free_speed, box):
     """One step of the momentum equation (and of the free speeds' transport) from the old fields:
@@ -287,7 +354,8 @@ def _apply_fluxes(rho, flux_x, flux_y, border, box, r, do_x, do_y):
 @nb.njit(cache=True, error_model="numpy")
 def run(
     rho, u, vy, v_free, ex, ey, static_rho, free, times, dx, relaxation_time, cfl, second_order,
-    carry_free_speed, fd_gamma, fd_rho_max, congestion_onset, rho_eps, split, rho_out, v_out, outflow,
+    carry_free_speed, fd_gamma, fd_rho_max, congestion_onset, rho_eps, split, semi_lagrangian, rho_out, v_out,
+    outflow,
 ):
     """Integrate in place from times[0] = 0 to times[-1]; write frame k's total density and mean
     velocity to rho_out[k], v_out[k] and the cumulative border outflow (people) to outflow[k].
@@ -339,10 +407,10 @@ def run(
             s_mass, s_cell = _face_speeds(rho, u, vy, open_x, open_y, box, rho_eps, split, fu, fv)
             # The MUSCL face values that would overdraw a cell are scaled in _fluxes, so the
             # second-order scheme takes the donor cell's step rather than half of it.
-            step = min(cfl * dx / s_mass, cfl * dx / s_cell)
+            step = cfl * dx / s_mass if semi_lagrangian else min(cfl * dx / s_mass, cfl * dx / s_cell)
             # equal sub-steps to the next frame, not a full step and a sliver
             remaining = times[k] - t
-            step = remaining / np.ceil(remaining / step - 1e-9)
+            step = remaining / max(1.0, np.ceil(remaining / step - 1e-9))
             r = step / dx
             if split:
                 first_x = n_steps % 2 == 0  # Strang: x then y, then y then x
@@ -359,8 +427,12 @@ def run(
             # the diagram's shape and the supply of the new densities (the next step's supply)
             _diagram(rho, static_rho, fd_gamma, fd_rho_max, congestion_onset, shape, supply)
             # momentum: upwind transport of v (and of the walkers' free speed), then relaxation
-            _momentum(u, vy, v_free, u_next, v_next, vf_next, ex, ey, shape, free, faces, dx, step,
-                      relaxation_time, carry_free_speed, box)
+            if semi_lagrangian:
+                _momentum_sl(u, vy, v_free, u_next, v_next, vf_next, ex, ey, shape, free, faces, dx, step,
+                             relaxation_time, carry_free_speed, box)
+            else:
+                _momentum(u, vy, v_free, u_next, v_next, vf_next, ex, ey, shape, free, faces, dx, step,
+                          relaxation_time, carry_free_speed, box)
             u, u_next = u_next, u
             vy, v_next = v_next, vy
             if carry_free_speed:
