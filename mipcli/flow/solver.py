@@ -166,6 +166,20 @@ def _face_codes(open_x, open_y, h, w):
     return faces
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _relax_and_slip(nu, nv, target, e_x, e_y, keep, code):
+    """The implicit relaxation of the transported velocity (nu, nv) toward ``target`` * e, then
+    walls as slip boundaries: no velocity into a closed face (``code``: the cell's face bits)."""
+    nu = (nu + target * e_x) * keep
+    nv = (nv + target * e_y) * keep
+    if code > _ALL_OPEN:
+        if (nu > 0.0 and code & _EAST_WALL) or (nu < 0.0 and code & _WEST_WALL):
+            nu = 0.0
+        if (nv > 0.0 and code & _NORTH_WALL) or (nv < 0.0 and code & _SOUTH_WALL):
+            nv = 0.0
+    return nu, nv
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _momentum_sl(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, faces, dx, step, relaxation_time,
                  carry_free_speed, box):
@@ -221,14 +235,8 @@ def _momentum_sl(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, faces
                     v_free[c, i, j] = (w00 * vf_old[c, i0, j0] + w01 * vf_old[c, i0, j0 + 1]
                                        + w10 * vf_old[c, i0 + 1, j0] + w11 * vf_old[c, i0 + 1, j0 + 1]
                                        + own * vf_old[c, i, j])
-                target = a * v_free[c, i, j] * shape[i, j]
-                nu = (nu + target * ex[c, i, j]) * keep
-                nv = (nv + target * ey[c, i, j]) * keep
-                if code > _ALL_OPEN:  # walls are slip boundaries: no velocity into a closed face
-                    if (nu > 0.0 and code & _EAST_WALL) or (nu < 0.0 and code & _WEST_WALL):
-                        nu = 0.0
-                    if (nv > 0.0 and code & _NORTH_WALL) or (nv < 0.0 and code & _SOUTH_WALL):
-                        nv = 0.0
+                nu, nv = _relax_and_slip(nu, nv, a * v_free[c, i, j] * shape[i, j], ex[c, i, j], ey[c, i, j], keep,
+                                         code)
                 u[c, i, j] = nu
                 vy[c, i, j] = nv
 
@@ -275,14 +283,8 @@ def _momentum(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, faces, d
                 if carry_free_speed:
                     f = vf_old[c, i, j]
                     v_free[c, i, j] = f - cx * (f - vf_old[c, i, jx]) - cy * (f - vf_old[c, iy, j])
-                target = a * v_free[c, i, j] * shape[i, j]
-                nu = (uu - du + target * ex[c, i, j]) * keep
-                nv = (vv - dv + target * ey[c, i, j]) * keep
-                if code > _ALL_OPEN:  # walls are slip boundaries: no velocity into a closed face
-                    if (nu > 0.0 and code & _EAST_WALL) or (nu < 0.0 and code & _WEST_WALL):
-                        nu = 0.0
-                    if (nv > 0.0 and code & _NORTH_WALL) or (nv < 0.0 and code & _SOUTH_WALL):
-                        nv = 0.0
+                nu, nv = _relax_and_slip(uu - du, vv - dv, a * v_free[c, i, j] * shape[i, j], ex[c, i, j], ey[c, i, j],
+                                         keep, code)
                 u[c, i, j] = nu
                 vy[c, i, j] = nv
 
