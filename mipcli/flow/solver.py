@@ -181,8 +181,8 @@ def _relax_and_slip(nu, nv, target, e_x, e_y, keep, code):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _momentum_sl(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, faces, dx, step, relaxation_time,
-                 carry_free_speed, box):
+def _momentum_sl(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, open_around, faces, dx, step,
+                 relaxation_time, carry_free_speed, box):
     """One step of the momentum equation (and of the free speeds' transport), semi-Lagrangian:
     each cell takes the old velocity (and free speed) found, by bilinear interpolation, where the
     flow comes from, x - v dt, then the implicit relaxation toward V_des e = v_f shape e. Stable at
@@ -215,18 +215,19 @@ def _momentum_sl(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, faces
                 w10 = fy * (1.0 - fx)
                 w11 = fy * fx
                 own = 0.0
-                if not free[i0, j0]:
-                    own += w00
-                    w00 = 0.0
-                if not free[i0, j0 + 1]:
-                    own += w01
-                    w01 = 0.0
-                if not free[i0 + 1, j0]:
-                    own += w10
-                    w10 = 0.0
-                if not free[i0 + 1, j0 + 1]:
-                    own += w11
-                    w11 = 0.0
+                if not (open_around[i, j] and abs(uu * r) < 1.0 and abs(vv * r) < 1.0):  # a wall may be a corner
+                    if not free[i0, j0]:
+                        own += w00
+                        w00 = 0.0
+                    if not free[i0, j0 + 1]:
+                        own += w01
+                        w01 = 0.0
+                    if not free[i0 + 1, j0]:
+                        own += w10
+                        w10 = 0.0
+                    if not free[i0 + 1, j0 + 1]:
+                        own += w11
+                        w11 = 0.0
                 nu = (w00 * u_old[c, i0, j0] + w01 * u_old[c, i0, j0 + 1] + w10 * u_old[c, i0 + 1, j0]
                       + w11 * u_old[c, i0 + 1, j0 + 1] + own * uu)
                 nv = (w00 * v_old[c, i0, j0] + w01 * v_old[c, i0, j0 + 1] + w10 * v_old[c, i0 + 1, j0]
@@ -381,6 +382,17 @@ def run(
         for j in range(w):
             open_y[i, j] = free[i, j] and free[i + 1, j]
     faces = _face_codes(open_x, open_y, h, w)
+    # cells whose 3 x 3 neighbourhood is free: a departure point less than a cell away from them
+    # has no wall among its interpolation corners
+    open_around = np.zeros((h, w), np.bool_)
+    for i in range(1, h - 1):
+        for j in range(1, w - 1):
+            ok = True
+            for di in range(-1, 2):
+                for dj in range(-1, 2):
+                    if not free[i + di, j + dj]:
+                        ok = False
+            open_around[i, j] = ok
     fu = np.zeros((n_cls, h, w - 1))
     fv = np.zeros((n_cls, h - 1, w))
     flux_x = np.zeros((n_cls, h, w - 1))
@@ -430,8 +442,8 @@ def run(
             _diagram(rho, static_rho, fd_gamma, fd_rho_max, congestion_onset, shape, supply)
             # momentum: upwind transport of v (and of the walkers' free speed), then relaxation
             if semi_lagrangian:
-                _momentum_sl(u, vy, v_free, u_next, v_next, vf_next, ex, ey, shape, free, faces, dx, step,
-                             relaxation_time, carry_free_speed, box)
+                _momentum_sl(u, vy, v_free, u_next, v_next, vf_next, ex, ey, shape, free, open_around, faces, dx,
+                             step, relaxation_time, carry_free_speed, box)
             else:
                 _momentum(u, vy, v_free, u_next, v_next, vf_next, ex, ey, shape, free, faces, dx, step,
                           relaxation_time, carry_free_speed, box)
