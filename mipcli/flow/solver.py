@@ -48,7 +48,8 @@ def _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box,
     value reaches up to twice the upwind cell's, on the steep side of a density bump) has them all
     scaled by theta = rho / (r * sum out) (Hu, Adams & Shu 2013's flux scaling): conservative,
     since a face flux leaves one cell and enters its neighbour unchanged, and first order only in
-    those cells."""
+    those cells. ``do_x`` / ``do_y``: which axis's faces (and border sides) this pass covers; one
+    of them for a sweep of the split scheme, both for the unsplit step."""
     n_cls, h, w = rho.shape
     for c in range(n_cls):
         i0, i1, j0, j1 = box[c, 0], box[c, 1], box[c, 2], box[c, 3]
@@ -368,6 +369,11 @@ def run(
     step through all four faces at once has no corner coupling and smears a diagonal flow (a lone
     walker at 45 degrees: density error after 1 s 0.36 per person unsplit, 0.27 split on 0.5 m
     cells; 0.22 and 0.07 on 0.25 m cells), at the cost of a second pass.
+
+    With ``semi_lagrangian`` the momentum update interpolates the old fields at the departure
+    points (:func:`_momentum_sl`) and only the mass bounds the step; otherwise the upwind update
+    (:func:`_momentum`) also needs |u| + |v| <= cfl dx / dt in every cell of a box, empty ones
+    included, which on the speed benchmark forced 3 sub-steps per 0.5 s frame instead of 2.
 
     A cell holding less than ``rho_eps`` (1/m^2) of a class sends nothing: it keeps that mass (so
     mass is still conserved exactly) but needs no work. Numerical diffusion would otherwise spread
