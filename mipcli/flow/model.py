@@ -281,8 +281,10 @@ def desired_velocity(
     e: the observed velocity field with kernel radius ``desired_radius``, normalised where its
     speed is at least ``min_speed``, elsewhere the direction of the nearest such cell (0 when no one
     moves). Where that direction runs into a wall within ``wall_lookahead`` m, it is replaced by the
-    shortest way (through free cells) to the grid's open border on the side the walkers head for
-    (:func:`_route_around_walls`): people walking at a corner's outer wall turn with the corridor.
+    shortest way (through free cells) to the grid's open border on the side the walkers head for,
+    restricted to the border cells where the crowd is seen leaving (``outflow``, (H, W) bool) when
+    any of them is on that side (:func:`_route_around_walls`): people walking at a corner's outer
+    wall turn with the corridor, and a queue held by a wall heads for the exit in use.
     Within ``wall_distance`` of a wall the component into the wall (along -grad sdf) is removed and
     the rest renormalised, so the desired flow runs along walls.
     v_f: ``weidmann`` the diagram's free speed; ``calibrated`` |v0| / shape(rho_total) where the
