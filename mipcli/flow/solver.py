@@ -188,7 +188,9 @@ def _momentum_sl(u_old, v_old, vf_old, u, vy, v_free, ex, ey, shape, free, open_
     each cell takes the old velocity (and free speed) found, by bilinear interpolation, where the
     flow comes from, x - v dt, then the implicit relaxation toward V_des e = v_f shape e. Stable at
     any step (1-D and at a Courant number up to 1 it is exactly the donor-cell update), so the
-    velocities of empty cells do not bound the step; within each class's ``box``."""
+    velocities of empty cells do not bound the step; within each class's ``box``. It repeats
+    :func:`_momentum`'s loop on purpose: one loop with the two transports as helper functions ran
+    1.8x slower under numba 0.68 (same results; inlined or not, with the choice as a literal)."""
     n_cls, h, w = u.shape
     a = step / relaxation_time
     keep = 1.0 / (1.0 + a)
