@@ -391,7 +391,7 @@ def predict_flow(
     if config.desired_speed == "calibrated":
         moving = np.linalg.norm(flux, axis=-1) >= config.min_speed * np.maximum(rho_all, RHO_EPS)
         config = replace(config, diagram=stretched_diagram(config.diagram, float(rho_all[moving].max(initial=0.0))))
-    outflow = _outflow_cells(flux, np.ones((h, w), bool) if free is None else free) if free is not None else None
+    leaving = None if free is None else _outflow_cells(flux, free)  # where the crowd is seen leaving the grid
     rho0, v0, e, v_free = [], [], [], []
     static_rho = np.zeros((h, w))
     for label, (members, rho_c, v_c) in classes.items():
@@ -400,7 +400,7 @@ def predict_flow(
             continue
         e_c, vf_c = desired_velocity(
             crowd=members, grid=grid, config=config, rho0=rho_c, v0=v_c, rho_total=rho_all, free=free, sdf=sdf,
-            sdf_gradient=sdf_gradient, outflow=outflow,
+            sdf_gradient=sdf_gradient, outflow=leaving,
         )
         rho0.append(rho_c), v0.append(v_c), e.append(e_c), v_free.append(vf_c)
     if not rho0:  # everyone stands
