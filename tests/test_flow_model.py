@@ -60,8 +60,9 @@ def test_a_moving_group_is_carried_at_its_speed_and_mass_is_conserved():
     for k, t in ((2, 1.0), (4, 2.0), (8, 4.0)):
         # Calibrated free speed: the group keeps walking at about 1 m/s.
         assert centroid(pred, k) - start == pytest.approx([t, 0.0], abs=0.15 * t + 0.05)
-    mass = pred.mass()
-    assert mass == pytest.approx(np.full(9, mass[0]), rel=1e-5)
+    assert pred.on_grid == pytest.approx(np.full(9, pred.on_grid[0]), rel=1e-6)  # float32 frames
+    # far from the border the frames, kernel estimates of the transported density, hold the same mass
+    assert pred.mass() == pytest.approx(np.full(9, 16.0), rel=1e-4)
     assert (pred.rho >= 0).all()
     # The velocity field where the group is points along +x at about 1 m/s.
     rho, v = pred.query(centroid(pred, 8)[None], 104.0)
@@ -80,9 +81,11 @@ def test_standing_people_stay_put():
 def test_outflow_accounts_for_people_leaving_the_grid():
     c = block((3.0, 0.0), velocity=(1.3, 0.0))
     pred = predict_flow(crowd=c, t0=0.0, config=FlowConfig(horizon=6.0), region=(-5.0, -5.0, 5.0, 5.0))
-    mass = pred.mass()
+    mass = pred.on_grid
     assert mass[-1] < 0.5 * mass[0]
-    assert mass + pred.outflow == pytest.approx(np.full(mass.size, mass[0]), rel=1e-5)
+    assert mass + pred.outflow == pytest.approx(np.full(mass.size, mass[0]), rel=1e-6)
+    # the frames' kernels reach beyond the open border, where the estimate drops their share
+    assert np.all(pred.mass()[1:] <= mass[1:] + 1e-9)
     assert np.all(np.diff(pred.outflow) >= -1e-12)
 
 
@@ -132,8 +135,10 @@ def test_property_mass_is_conserved_up_to_outflow_and_density_stays_non_negative
     cfg = FlowConfig(horizon=3.0, dt=0.5, resolution=0.25, desired_speed=mode, scheme=scheme, momentum=momentum)
     pred = predict_flow(crowd=crowd(pos, vel), t0=0.0, config=cfg, static_map=smap, region=(-5, -5, 5, 5))
     assert (pred.rho >= 0).all()
-    mass = pred.mass()
+    mass = pred.on_grid
     assert mass + pred.outflow == pytest.approx(np.full(mass.size, mass[0]), rel=1e-5, abs=1e-6)
+    # the frames estimate that density: walls keep its mass, the open border may only take some
+    assert np.all(pred.mass() <= mass * (1 + 1e-4) + 1e-6)
     assert np.isfinite(pred.v).all()
 
 
@@ -275,7 +280,9 @@ def test_split_sweeps_smear_a_diagonal_walker_less(resolution):
     walker = crowd([[5.0, 5.0]], [[0.92, 0.92]])  # 1.3 m/s at 45 degrees
 
     def error_after_1s(scheme):
-        cfg = FlowConfig(prediction_resolution=resolution, scheme=scheme, momentum="upwind", horizon=2.0)
+        # the transported density as wide as the fields' kernel: the schemes' smearing alone
+        cfg = FlowConfig(prediction_resolution=resolution, scheme=scheme, momentum="upwind", horizon=2.0,
+                         transport_radius=0.7)
         pred = predict_flow(crowd=walker, t0=0.0, config=cfg, region=(0.0, 0.0, 20.0, 20.0))
         truth, _ = density_velocity_fields(positions=walker.positions + 0.92, velocities=walker.velocities,
                                            grid=pred.grid, radius=cfg.radius)

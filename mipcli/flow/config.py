@@ -39,7 +39,12 @@ class FlowConfig:
 
     Prediction: on cells of ``prediction_resolution`` (coarser than the fields' when larger: the
     cost of the solver goes with the cube of 1/resolution), ``horizon`` (s) of stored frames every
-    ``dt``; the solver sub-steps at ``cfl`` times its positivity limit with ``scheme``
+    ``dt``. The solver transports the crowd's density estimated with the narrower kernel
+    ``transport_radius`` (<= ``radius``), and each stored frame is the kernel estimate of that
+    density with the rest of the kernel, sqrt(radius^2 - transport_radius^2), so that the frames
+    are estimates with ``radius`` as the fields are (a field blurred before it is funnelled through
+    a narrow exit is not the blur of the people who went through). The solver sub-steps at ``cfl``
+    times its positivity limit with ``scheme``
     ``"muscl"`` (second order, Koren-limited MUSCL-Hancock through all faces at once),
     ``"split"`` (the same in alternating x and y sweeps: less smearing of diagonal flows) or
     ``"upwind"`` (first order, donor cell); ``momentum`` ``"semi-lagrangian"`` (velocities taken
@@ -70,12 +75,13 @@ class FlowConfig:
     """
 
     radius: float = 0.7
+    transport_radius: float = 0.5
     cutoff: float = 3.0
     resolution: float = 0.25
     prediction_resolution: float = 0.5
     horizon: float = 8.0
     dt: float = 0.5
-    cfl: float = 0.9
+    cfl: float = 1.0
     scheme: Literal["muscl", "split", "upwind"] = "split"
     momentum: Literal["semi-lagrangian", "upwind"] = "semi-lagrangian"
     relaxation_time: float = 1.0
@@ -94,7 +100,7 @@ class FlowConfig:
     output_rate: float = 1.0
 
     def __post_init__(self) -> None:
-        positive = ("radius", "resolution", "prediction_resolution", "horizon", "dt", "relaxation_time",
+        positive = ("radius", "transport_radius", "resolution", "prediction_resolution", "horizon", "dt", "relaxation_time",
                     "desired_radius", "window", "output_rate")
         for name in positive:
             value = getattr(self, name)
@@ -104,6 +110,10 @@ class FlowConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ConfigError(f"[flow] {name} must be >= 0, not {value!r}")
+        if self.transport_radius > self.radius:
+            raise ConfigError(
+                f"[flow] transport_radius ({self.transport_radius}) must not exceed radius ({self.radius})"
+            )
         if not (math.isfinite(self.cutoff) and self.cutoff >= 3.0):
             raise ConfigError(f"[flow] cutoff must be at least 3 (kernel radii), not {self.cutoff!r}")
         if not (0.0 < self.cfl <= 1.0):

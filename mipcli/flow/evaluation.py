@@ -6,7 +6,8 @@ at their recorded positions at t0 + h. People who enter after t0 cannot be predi
 and are left out of the truth; people who leave the recorded area leave it in the truth too (the
 grid covers the recorded area, so the predictions must carry them out of it).
 
-Methods: ``pde`` (:func:`~mipcli.flow.predict_flow`), ``frozen`` (the fields at t0 held), and
+Methods: ``pde`` (:func:`~mipcli.flow.predict_flow`), ``frozen`` (the fields of the crowd at t0
+held), and
 ``constant_velocity`` (each person's position x_i + v_i h, velocity v_i, through the same kernel).
 
 Errors per person at t0 (N0), so that recordings of different sizes compare:
@@ -64,7 +65,7 @@ def prediction_errors(
         if len(crowd) < min_people:
             continue
         pred = predict_flow(crowd=crowd, t0=t0, config=config, static_map=static_map, grid=grid)
-        rho0, v0 = pred.frame_at(t0)
+        rho0, v0 = density_velocity_fields(positions=crowd.positions, velocities=crowd.velocities, **kernel)
         rank = np.searchsorted(index.track_ids, crowd.ids)
         for h in horizons:
             t1 = t0 + h

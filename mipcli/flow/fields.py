@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 
 from mipcli.errors import ConfigError, DataError
@@ -34,6 +35,13 @@ def _factors(
     gx = np.where(np.abs(dx) <= reach, np.exp(-dx * dx * inv_r2), 0.0)
     gy = np.where(np.abs(dy) <= reach, np.exp(-dy * dy * inv_r2), 0.0)
     return gx, gy
+
+
+def _padded(grid: FlowGrid, cells: int) -> FlowGrid:
+    """``grid`` extended by ``cells`` cells on every side."""
+    pad = cells * grid.resolution
+    return FlowGrid(origin=(grid.origin[0] - pad, grid.origin[1] - pad), resolution=grid.resolution,
+                    shape=(grid.shape[0] + 2 * cells, grid.shape[1] + 2 * cells))
 
 
 def _check_inputs(positions, velocities, radius: float, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
@@ -67,9 +75,12 @@ def density_velocity_fields(
     (>= 3). v = 0 where rho < 1e-6 (no one within the cut-off).
 
     ``free`` (H, W) bool, optional: walkable cells. Then rho = v = 0 in walls and each person's
-    kernel is rescaled so that the mass it had on the grid now lies on its free cells: a person
-    against a wall still counts as one person (the density a wall "reflects" stays in the room),
-    which is what mass conservation of the prediction needs.
+    kernel is rescaled so that the mass it would put into walls lies on its free cells instead: a
+    person against a wall still counts as one person (the density a wall "reflects" stays in the
+    room), which is what mass conservation of the prediction needs. Beyond the grid the border
+    cells are taken to continue (a wall cell on the border is a wall beyond it, a free one open
+    ground): what the kernel reaches beyond an open border is dropped, as without a mask, and what
+    it reaches beyond a walled one is reflected.
     """
     pos, vel = _check_inputs(positions, velocities, radius, cutoff)
     h, w = grid.shape
@@ -81,9 +92,13 @@ def density_velocity_fields(
         free = np.asarray(free, dtype=bool)
         if free.shape != (h, w):
             raise DataError(f"free mask {free.shape} must match the grid {(h, w)}")
-        on_grid = gy.sum(axis=1) * gx.sum(axis=1)
         on_free = np.einsum("nh,nh->n", gy, gx @ free.T.astype(float))
-        weight *= np.where(on_free > 0, on_grid / np.where(on_free > 0, on_free, 1.0), 0.0)
+        pad = int(math.ceil(cutoff * radius / grid.resolution))
+        gx_ext, gy_ext = _factors(pos, _padded(grid, pad), radius, cutoff)
+        free_ext = np.pad(free, pad, mode="edge").astype(float)
+        beyond_open = np.einsum("nh,nh->n", gy_ext, gx_ext @ free_ext.T) - on_free
+        kept = gy_ext.sum(axis=1) * gx_ext.sum(axis=1) - beyond_open
+        weight *= np.where(on_free > 0, kept / np.where(on_free > 0, on_free, 1.0), 0.0)
     gxw = gx * weight[:, None]
     rho = gy.T @ gxw
     momentum_x = gy.T @ (gxw * vel[:, 0:1])
@@ -98,3 +113,97 @@ def density_velocity_fields(
     v[moving, 1] = momentum_y[moving] / rho[moving]
     rho = np.maximum(rho, 0.0)  # the products of non-negative factors can round to -0.0 only
     return rho, v
+
+
+_FRAMES_PER_CALL = 170  # three channels each, within OpenCV's 512
+
+
+def lattice_kernel(resolution: float, radius: float, cutoff: float = 3.0) -> np.ndarray:
+    """The 1-D taps exp(-d^2/R^2) at the cell offsets d = k * resolution within cutoff * R,
+    normalised to sum 1 (the 2-D kernel is their outer product); one tap of 1 for radius 0."""
+    if radius <= 0.0:
+        return np.ones(1)
+    k = int(math.floor(cutoff * radius / resolution))
+    offsets = np.arange(-k, k + 1) * resolution
+    taps = np.exp(-offsets * offsets / (radius * radius))
+    return taps / taps.sum()
+
+
+def wall_share(free: np.ndarray, taps: np.ndarray) -> np.ndarray:
+    """Per source cell, the factor c(s) = (1 - sum_{x beyond an open border} g(x - s)) /
+    sum_{x free on the grid} g(x - s) of :func:`grid_kernel_fields` (0 where nothing is free in
+    reach): spread with the kernel ``taps`` and scaled by it, a cell's mass lands on free cells
+    only, as much of it as stays on the grid. The border cells are taken to continue beyond it."""
+    mask = np.asarray(free, dtype=float)
+    on_free = cv2.sepFilter2D(mask, cv2.CV_64F, taps, taps, borderType=cv2.BORDER_CONSTANT)
+    beyond_open = cv2.sepFilter2D(mask, cv2.CV_64F, taps, taps, borderType=cv2.BORDER_REPLICATE) - on_free
+    return np.where(on_free > 0, (1.0 - beyond_open) / np.where(on_free > 0, on_free, 1.0), 0.0)
+
+
+def grid_kernel_fields(
+    rho: np.ndarray,
+    v: np.ndarray,
+    *,
+    resolution: float,
+    radius: float,
+    cutoff: float = 3.0,
+    free: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel estimate of a density already on the grid: frames rho (K, H, W) [1/m^2] with
+    velocities v (K, H, W, 2) [m/s] on cells of ``resolution`` m.
+
+    Each cell's mass is spread around its centre with exp(-|d|^2/R^2), sampled at the cell offsets
+    within ``cutoff`` * R and normalised to sum 1 (so a cell's mass is kept exactly in the open), and
+    v is the mass-weighted mean of the spread momenta, as in :func:`density_velocity_fields`:
+
+        rho'(x) = sum_s rho(s) g(x - s) c(s),   v'(x) = sum_s rho(s) v(s) g(x - s) c(s) / rho'(x).
+
+    Walls follow the same rule as for people: c(s) = (1 - sum_{x beyond an open border} g(x - s)) /
+    sum_{x free on the grid} g(x - s) puts the mass a source cell would spread into walls on its
+    free cells instead, and rho' = v' = 0 in walls; what would spread beyond an open border (the
+    border cells taken to continue, as there) is dropped, as a person's kernel is.
+    Gaussians compose, so spreading a field estimated with radius R1 by R2 gives the estimate with
+    sqrt(R1^2 + R2^2) (up to the cell-centred sampling). Both outputs are float32, as stored frames are.
+    """
+    rho = np.asarray(rho, dtype=np.float32)
+    squeeze = rho.ndim == 2
+    rho = rho.reshape((-1,) + rho.shape[-2:])
+    k, h, w = rho.shape
+    v = np.asarray(v, dtype=np.float32).reshape(k, h, w, 2)
+    if not (math.isfinite(radius) and radius > 0):
+        raise ConfigError(f"kernel radius must be positive, not {radius!r}")
+    taps = lattice_kernel(resolution, radius, cutoff)
+    share = np.ones((h, w), np.float32)
+    mask = None
+    if free is not None:
+        mask = np.asarray(free, dtype=bool)
+        if mask.shape != (h, w):
+            raise DataError(f"free mask {mask.shape} must match the grid {(h, w)}")
+        share = wall_share(mask, taps).astype(np.float32)
+    taps32 = taps.astype(np.float32)
+    weighted = rho * share
+    rho_out = np.empty((k, h, w), np.float32)
+    momentum = np.empty((k, h, w, 2), np.float32)
+    # the frames' densities and momenta as the channels of one image, one filter call per chunk
+    # of frames (OpenCV takes at most 512 channels): per-frame calls cost twice as much
+    for first in range(0, k, _FRAMES_PER_CALL):
+        n = min(_FRAMES_PER_CALL, k - first)
+        part = weighted[first:first + n]
+        channels = np.empty((h, w, 3 * n), np.float32)
+        channels[..., :n] = part.transpose(1, 2, 0)
+        channels[..., n:2 * n] = (part * v[first:first + n, ..., 0]).transpose(1, 2, 0)
+        channels[..., 2 * n:] = (part * v[first:first + n, ..., 1]).transpose(1, 2, 0)
+        out = cv2.sepFilter2D(channels, cv2.CV_32F, taps32, taps32, borderType=cv2.BORDER_CONSTANT)
+        out = out.reshape(h, w, 3 * n)
+        rho_out[first:first + n] = out[..., :n].transpose(2, 0, 1)
+        momentum[first:first + n, ..., 0] = out[..., n:2 * n].transpose(2, 0, 1)
+        momentum[first:first + n, ..., 1] = out[..., 2 * n:].transpose(2, 0, 1)
+    np.maximum(rho_out, 0.0, out=rho_out)  # sums of non-negative terms can round below zero only
+    if mask is not None:
+        rho_out[:, ~mask] = 0.0
+    moving = rho_out >= RHO_EPS
+    inverse = np.where(moving, 1.0 / np.where(moving, rho_out, 1.0), 0.0).astype(np.float32)
+    v_out = momentum * inverse[..., None]
+    if squeeze:
+        return rho_out[0], v_out[0]
+    return rho_out, v_out

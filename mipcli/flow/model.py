@@ -11,6 +11,14 @@ the relaxation time. In ``calibrated`` mode the free speed v_f(x) is fitted per 
 V_des at the observed density equals the observed speed (people who queue keep queueing; people
 who stroll keep strolling), and density changes then move the speed along Weidmann's curve.
 
+The state the solver carries is the crowd's density estimated with a kernel narrower than the
+fields' (``transport_radius`` R_t < R); each stored frame after the first is its kernel estimate
+with the rest, sqrt(R^2 - R_t^2) (:func:`~mipcli.flow.fields.grid_kernel_fields`), so that the
+predicted frames are the same estimator as the fields of what people actually did (frame 0 is
+that estimate of the crowd at t0, within about 1 % of the fields built from its people). Transporting
+the wide estimate itself squeezes it through any passage narrower than the kernel, and it stays
+squeezed: below a 0.5 m exit it is one jet where people's kernels fan out again (docs/flow.md).
+
 Numerics (finite volume on the cells of the grid):
 
 - continuity: upwind fluxes F = q_face u_face through each face (u_face the mean of the two cells'
@@ -41,6 +49,7 @@ Numerics (finite volume on the cells of the grid):
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import cv2
@@ -50,7 +59,7 @@ from scipy import ndimage
 from mipcli.errors import DataError
 from mipcli.flow import solver
 from mipcli.flow.config import FlowConfig, FundamentalDiagram
-from mipcli.flow.fields import RHO_EPS, density_velocity_fields
+from mipcli.flow.fields import RHO_EPS, density_velocity_fields, grid_kernel_fields, lattice_kernel, wall_share
 from mipcli.flow.grid import FlowGrid
 from mipcli.flow.prediction import FlowPrediction
 from mipcli.geometry import StaticMap
@@ -355,7 +364,7 @@ def predict_flow(
 
     ``grid`` as given, else :func:`flow_grid` from ``region`` / the map / robot and goal / the
     crowd; the prediction runs on its extent at ``config.prediction_resolution`` when that is
-    coarser (the returned prediction's ``grid``; frame 0 is the kernel field on it). Walls of
+    coarser (the returned prediction's ``grid``; frame 0 is the kernel estimate of the crowd on it). Walls of
     ``static_map`` are boundaries (no flux through them, no density in them).
     With ``config.classes`` > 1 the walkers are split by heading (plus a standing class) and each
     class has its own continuity and momentum equations, coupled through the total density in the
@@ -367,7 +376,7 @@ def predict_flow(
         grid = flow_grid(config=config, static_map=static_map, crowd=crowd, robot=robot, goal=goal, region=region)
     grid = grid.coarsened(config.prediction_resolution)
     free, sdf, sdf_gradient = _walls(grid, static_map)
-    kernel = dict(grid=grid, radius=config.radius, cutoff=config.cutoff, free=free)
+    kernel = dict(grid=grid, radius=config.transport_radius, cutoff=config.cutoff, free=free)
     n_frames = int(round(config.horizon / config.dt)) + 1
     times = float(t0) + config.dt * np.arange(n_frames)
     h, w = grid.shape
@@ -388,9 +397,18 @@ def predict_flow(
     # the kernel is linear in the people: everyone's density is the sum of the classes'
     rho_all = np.sum([rho_c for _, rho_c, _ in classes.values()], axis=0)
     flux = np.sum([rho_c[..., None] * v_c for _, rho_c, v_c in classes.values()], axis=0)
+    # the rest of the fields' kernel: it makes the stored frames and the crowd density the
+    # fundamental diagram reads (the solver spreads its total the same way every step)
+    rest = math.sqrt(max(config.radius**2 - config.transport_radius**2, 0.0))
+    crowd_rho = rho_all
+    crowd_v = np.where(rho_all[..., None] >= RHO_EPS, flux / np.maximum(rho_all, RHO_EPS)[..., None], 0.0)
+    if rest > 0.0:
+        crowd_rho, crowd_v = grid_kernel_fields(rho_all, crowd_v, resolution=grid.resolution, radius=rest,
+                                                cutoff=config.cutoff, free=free)
     if config.desired_speed == "calibrated":
-        moving = np.linalg.norm(flux, axis=-1) >= config.min_speed * np.maximum(rho_all, RHO_EPS)
-        config = replace(config, diagram=stretched_diagram(config.diagram, float(rho_all[moving].max(initial=0.0))))
+        moving = np.linalg.norm(crowd_v, axis=-1) >= config.min_speed
+        densest = float(crowd_rho[moving & (crowd_rho >= RHO_EPS)].max(initial=0.0))
+        config = replace(config, diagram=stretched_diagram(config.diagram, densest))
     leaving = None if free is None else _outflow_cells(flux, free)  # where the crowd is seen leaving the grid
     rho0, v0, e, v_free = [], [], [], []
     static_rho = np.zeros((h, w))
@@ -399,7 +417,7 @@ def predict_flow(
             static_rho = rho_c
             continue
         e_c, vf_c = desired_velocity(
-            crowd=members, grid=grid, config=config, rho0=rho_c, v0=v_c, rho_total=rho_all, free=free, sdf=sdf,
+            crowd=members, grid=grid, config=config, rho0=rho_c, v0=v_c, rho_total=crowd_rho, free=free, sdf=sdf,
             sdf_gradient=sdf_gradient, outflow=leaving,
         )
         rho0.append(rho_c), v0.append(v_c), e.append(e_c), v_free.append(vf_c)
@@ -409,9 +427,18 @@ def predict_flow(
         rho0=np.stack(rho0), v0=np.stack(v0), times=times - float(t0), resolution=grid.resolution,
         desired_direction=np.stack(e), free_speed=np.stack(v_free), diagram=config.diagram,
         relaxation_time=config.relaxation_time, cfl=config.cfl, scheme=config.scheme, momentum=config.momentum,
-        congestion_onset=config.congestion_onset, free=free, static_rho=static_rho,
+        congestion_onset=config.congestion_onset, free=free, static_rho=static_rho, diagram_radius=rest,
+        cutoff=config.cutoff,
     )
-    return FlowPrediction(t0=float(t0), times=times, grid=grid, rho=rho, v=v, outflow=outflow)
+    on_grid = rho.sum(axis=(1, 2), dtype=float) * grid.cell_area
+    if rest > 0.0:
+        rho_r, v_r = grid_kernel_fields(rho, v, resolution=grid.resolution, radius=rest, cutoff=config.cutoff,
+                                        free=free)
+        # Frame 0 too: it then differs from the fields built from the people (by up to about 1 %
+        # of the peak density, from spreading cell centres rather than positions), but a crowd
+        # that stands still stays exactly still instead of jumping between frames 0 and 1.
+        rho, v = rho_r, v_r
+    return FlowPrediction(t0=float(t0), times=times, grid=grid, rho=rho, v=v, outflow=outflow, on_grid=on_grid)
 
 
 def integrate(
@@ -430,6 +457,8 @@ def integrate(
     congestion_onset: float = 0.5,
     free: np.ndarray | None = None,
     static_rho: np.ndarray | None = None,
+    diagram_radius: float = 0.0,
+    cutoff: float = 3.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Integrate the model for C moving classes from rho0 (C, H, W), v0 (C, H, W, 2) with desired
     directions (C, H, W, 2) and free speeds (C, H, W), plus a standing density ``static_rho``
@@ -437,7 +466,8 @@ def integrate(
     (float32) at ``times`` (K,) s after the start (times[0] = 0), and the cumulative outflow (K,) in
     people. ``scheme`` ``"muscl"`` (Koren-limited MUSCL-Hancock face values), ``"split"`` (the same
     in x and y sweeps, Strang-alternated) or ``"upwind"``; ``momentum`` ``"semi-lagrangian"`` or
-    ``"upwind"``."""
+    ``"upwind"``. The fundamental diagram and the supply read the total density spread by the
+    kernel of ``diagram_radius`` m (within ``cutoff`` of it; 0: the transported density itself)."""
     rho = np.array(rho0, dtype=float, ndmin=3)
     c, h, w = rho.shape
     v0 = np.asarray(v0, dtype=float).reshape(c, h, w, 2)
@@ -460,11 +490,13 @@ def integrate(
     rho_out = np.empty((n_frames, h, w), np.float32)
     v_out = np.empty((n_frames, h, w, 2), np.float32)
     outflow = np.zeros(n_frames)
+    taps = lattice_kernel(resolution, diagram_radius, cutoff)
+    share = wall_share(free, taps) if taps.size > 1 and not free.all() else np.ones((h, w))
     solver.run(
         rho, u, vy, v_free, np.ascontiguousarray(e[..., 0]), np.ascontiguousarray(e[..., 1]), static_rho, free,
         np.asarray(times, float), float(resolution), float(relaxation_time), float(cfl), scheme != "upwind",
         carry_free_speed, float(diagram.gamma), float(diagram.rho_max), float(congestion_onset), RHO_EPS,
-        scheme == "split", momentum == "semi-lagrangian", rho_out, v_out, outflow,
+        scheme == "split", momentum == "semi-lagrangian", taps, share, rho_out, v_out, outflow,
     )
     return rho_out, v_out, outflow
 
@@ -473,7 +505,8 @@ def model_description(config: FlowConfig) -> str:
     """One line naming how the predicted frames are made (written with them)."""
     return (
         f"continuity+momentum finite volume ({config.scheme}, {config.momentum} momentum, "
-        f"{config.prediction_resolution:g} m cells), "
+        f"{config.prediction_resolution:g} m cells, transported at R {config.transport_radius:g} m, "
+        f"frames estimated at R {config.radius:g} m), "
         f"Weidmann 1993 diagram ({config.desired_speed} free speed), {config.classes} heading classes, "
         f"tau {config.relaxation_time:g} s, supply from {config.congestion_onset:g} rho_max"
     )

@@ -40,8 +40,12 @@ class FlowPrediction:
     """Density ``rho`` (K, H, W) [1/m^2] and velocity ``v`` (K, H, W, 2) [m/s] on ``grid`` at
     ``times`` (K,) s, ``times[0] == t0`` (the fields built from the crowd at t0).
 
-    ``outflow`` (K,) is the number of people that left the grid by ``times[k]``; the mass
-    sum(rho[k]) * cell_area + outflow[k] equals that of frame 0 (the solver is conservative).
+    ``outflow`` (K,) is the number of people that left the grid by ``times[k]`` and ``on_grid``
+    (K,) the number still on it in the density the solver transported, so that
+    on_grid[k] + outflow[k] = on_grid[0] (the solver is conservative). The frames are kernel
+    estimates of that density (:class:`~mipcli.flow.FlowConfig`, ``transport_radius``): their
+    :meth:`mass` drops what the kernel spreads beyond the grid's open border, as the fields of
+    people near it do. Without ``on_grid`` (a prediction read from a log), it is :meth:`mass`.
     """
 
     t0: float
@@ -50,6 +54,7 @@ class FlowPrediction:
     rho: np.ndarray
     v: np.ndarray
     outflow: np.ndarray = field(default=None)  # type: ignore[assignment]
+    on_grid: np.ndarray = field(default=None)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         self.times = np.asarray(self.times, dtype=float).reshape(-1)
@@ -65,6 +70,7 @@ class FlowPrediction:
         if np.any(np.diff(self.times) <= 0):
             raise DataError("flow prediction times must increase")
         self.outflow = np.zeros(k) if self.outflow is None else np.asarray(self.outflow, dtype=float).reshape(k)
+        self.on_grid = self.mass() if self.on_grid is None else np.asarray(self.on_grid, dtype=float).reshape(k)
 
     @property
     def t_end(self) -> float:

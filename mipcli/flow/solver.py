@@ -124,19 +124,48 @@ def _weidmann_shape(dens: float, gamma: float, rho_max: float) -> float:
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _diagram(rho, static_rho, fd_gamma, rho_max, onset, shape, supply):
+def _diagram(rho, static_rho, fd_gamma, rho_max, onset, taps, share, density, scratch, shape, supply):
     """Per cell, from the total density (static + all classes): the fundamental diagram's shape
     (it depends on the total only: once per cell, not per class) and the receiving capacity,
     1 up to ``onset`` * rho_max, falling linearly to 0 at rho_max (the congested branch of a
-    cell-transmission supply function)."""
+    cell-transmission supply function).
+
+    The density the diagram reads is the transported total spread with the 1-D kernel ``taps``
+    along x and then y (zero beyond the border; each cell's mass first scaled by ``share``, the
+    wall rule of :func:`~mipcli.flow.fields.grid_kernel_fields`), i.e. the crowd's density at the
+    fields' kernel radius: the diagram describes the crowd around a walker, and the narrower
+    transported estimate of a lone walker would read as a crowd of one. One tap: no spreading."""
     n_cls, h, w = rho.shape
-    start = onset * rho_max
-    inv_span = 1.0 / max(rho_max - start, 1e-12)
     for i in range(h):
         for j in range(w):
             dens = static_rho[i, j]
             for c in range(n_cls):
                 dens += rho[c, i, j]
+            density[i, j] = dens
+    half = taps.size // 2
+    if half > 0:
+        # tap by tap over whole rows, so that the innermost loops run along contiguous memory
+        for i in range(h):
+            for j in range(w):
+                density[i, j] *= share[i, j]
+                scratch[i, j] = 0.0
+        for i in range(h):
+            for d in range(-half, half + 1):
+                t = taps[d + half]
+                for j in range(max(0, -d), min(w, w - d)):
+                    scratch[i, j] += density[i, j + d] * t
+        for i in range(h):
+            for j in range(w):
+                density[i, j] = 0.0
+            for d in range(max(-half, -i), min(half, h - 1 - i) + 1):
+                t = taps[d + half]
+                for j in range(w):
+                    density[i, j] += scratch[i + d, j] * t
+    start = onset * rho_max
+    inv_span = 1.0 / max(rho_max - start, 1e-12)
+    for i in range(h):
+        for j in range(w):
+            dens = density[i, j]
             shape[i, j] = _weidmann_shape(dens, fd_gamma, rho_max)
             supply[i, j] = min(max((rho_max - dens) * inv_span, 0.0), 1.0)
 
@@ -360,8 +389,8 @@ def _apply_fluxes(rho, flux_x, flux_y, border, box, r, do_x, do_y):
 @nb.njit(cache=True, error_model="numpy")
 def run(
     rho, u, vy, v_free, ex, ey, static_rho, free, times, dx, relaxation_time, cfl, second_order,
-    carry_free_speed, fd_gamma, fd_rho_max, congestion_onset, rho_eps, split, semi_lagrangian, rho_out, v_out,
-    outflow,
+    carry_free_speed, fd_gamma, fd_rho_max, congestion_onset, rho_eps, split, semi_lagrangian, taps, share,
+    rho_out, v_out, outflow,
 ):
     """Integrate in place from times[0] = 0 to times[-1]; write frame k's total density and mean
     velocity to rho_out[k], v_out[k] and the cumulative border outflow (people) to outflow[k].
@@ -413,7 +442,9 @@ def run(
     vf_next = np.empty_like(v_free) if carry_free_speed else v_free
     shape = np.empty((h, w))
     supply = np.empty((h, w))
-    _diagram(rho, static_rho, fd_gamma, fd_rho_max, congestion_onset, shape, supply)
+    density = np.empty((h, w))
+    scratch = np.empty((h, w))
+    _diagram(rho, static_rho, fd_gamma, fd_rho_max, congestion_onset, taps, share, density, scratch, shape, supply)
     _frame(rho, u, vy, static_rho, rho_eps, rho_out, v_out, 0)
     left = 0.0
     t = 0.0
@@ -447,7 +478,7 @@ def run(
                 left += step * dx * _apply_fluxes(rho, flux_x, flux_y, border, box, r, True, True)
             n_steps += 1
             # the diagram's shape and the supply of the new densities (the next step's supply)
-            _diagram(rho, static_rho, fd_gamma, fd_rho_max, congestion_onset, shape, supply)
+            _diagram(rho, static_rho, fd_gamma, fd_rho_max, congestion_onset, taps, share, density, scratch, shape, supply)
             # momentum: upwind transport of v (and of the walkers' free speed), then relaxation
             if semi_lagrangian:
                 _momentum_sl(u, vy, v_free, u_next, v_next, vf_next, ex, ey, shape, free, open_around, faces, dx,
