@@ -9,6 +9,7 @@ import pytest
 
 from mipcli.errors import ConfigError, DataError
 from mipcli.flow import FlowConfig, FlowGrid, FlowPrediction, density_velocity_fields
+from mipcli.flow.fields import grid_kernel_fields
 
 
 def grid_10m(res: float = 0.1) -> FlowGrid:
@@ -80,6 +81,67 @@ def test_free_mask_keeps_a_person_against_a_wall_whole():
     assert rho[free] == pytest.approx(open_rho[free] * open_rho.sum() / open_rho[free].sum(), rel=1e-9)
 
 
+def test_a_walled_border_reflects_the_kernel_and_an_open_one_drops_it():
+    g = grid_10m(0.25)
+    person = dict(positions=np.array([[4.3, 0.0]]), velocities=np.zeros((1, 2)), grid=g, radius=0.7)
+    open_rho, _ = density_velocity_fields(**person)
+    beyond = open_rho.sum() * g.cell_area
+    assert beyond == pytest.approx(1.0 - 0.5 * math.erfc(0.7 / 0.7), abs=0.01)  # 0.7 m from the edge
+    walled = np.ones(g.shape, bool)
+    walled[:, -1] = False  # a wall along the grid's east edge: it goes on beyond the grid
+    rho, _ = density_velocity_fields(**person, free=walled)
+    assert rho.sum() * g.cell_area == pytest.approx(1.0, abs=2e-4)  # the person is still one person
+    elsewhere = np.ones(g.shape, bool)
+    elsewhere[:3, :3] = False  # a wall far away: the open east edge still drops its share
+    rho, _ = density_velocity_fields(**person, free=elsewhere)
+    assert rho.sum() * g.cell_area == pytest.approx(beyond, rel=1e-9)
+
+
+def test_grid_kernel_fields_is_the_estimator_of_people_on_cell_centres():
+    g = grid_10m(0.25)
+    rng = np.random.default_rng(3)
+    cells = rng.integers(4, 36, (12, 2))
+    pos = np.column_stack([g.x_centres[cells[:, 1]], g.y_centres[cells[:, 0]]])
+    vel = rng.normal(0.0, 1.0, (12, 2))
+    free = np.ones(g.shape, bool)
+    free[:, g.x_centres > 3.0] = False
+    free[:8, :] = False  # walls through the crowd's reach and along the south border
+    for mask in (None, free):
+        keep = slice(None) if mask is None else mask[cells[:, 0], cells[:, 1]]
+        # the people as point masses on their cells
+        points = np.zeros(g.shape)
+        momentum = np.zeros(g.shape + (2,))
+        np.add.at(points, (cells[keep, 0], cells[keep, 1]), 1.0 / g.cell_area)
+        np.add.at(momentum, (cells[keep, 0], cells[keep, 1]), vel[keep] / g.cell_area)
+        pv = momentum / np.maximum(points, 1e-12)[..., None]
+        rho, v = grid_kernel_fields(points, pv, resolution=g.resolution, radius=0.7, free=mask)
+        direct, direct_v = density_velocity_fields(positions=pos[keep], velocities=vel[keep], grid=g, radius=0.7,
+                                                   free=mask)
+        assert rho.dtype == np.float32 and rho.shape == g.shape and v.shape == g.shape + (2,)
+        # within what the two normalisations differ by (the taps sum to 1, the kernel has its e^-9 tails cut)
+        assert rho == pytest.approx(direct, abs=1e-4 * direct.max())
+        some = direct > 1e-3
+        assert v[some] == pytest.approx(direct_v[some], abs=1e-3)
+        if mask is not None:
+            assert (rho[~mask] == 0).all()
+
+
+def test_grid_kernel_fields_composes_gaussians_and_handles_many_frames():
+    g = grid_10m(0.25)
+    person = dict(positions=np.array([[0.1, -0.3]]), velocities=np.array([[0.5, 0.0]]), grid=g)
+    narrow, nv = density_velocity_fields(**person, radius=0.5)
+    wide, _ = density_velocity_fields(**person, radius=0.7)
+    rho, v = grid_kernel_fields(narrow, nv, resolution=g.resolution, radius=math.sqrt(0.7**2 - 0.5**2))
+    # exp(-d^2/R1^2) * exp(-d^2/R2^2) = exp(-d^2/(R1^2 + R2^2)), up to sampling on 0.25 m cells
+    assert np.abs(rho - wide).sum() * g.cell_area < 1e-3
+    assert v[rho > 1e-3] == pytest.approx(np.tile([0.5, 0.0], ((rho > 1e-3).sum(), 1)), abs=1e-4)  # float32
+    # more frames than OpenCV takes channels in one call (3 per frame, 512 at most)
+    frames = np.repeat(narrow[None], 200, axis=0) * np.linspace(0.5, 1.5, 200)[:, None, None]
+    many, _ = grid_kernel_fields(frames, np.repeat(nv[None], 200, axis=0), resolution=g.resolution, radius=0.49)
+    one, _ = grid_kernel_fields(frames[-1], nv, resolution=g.resolution, radius=0.49)
+    assert many.shape == (200,) + g.shape and np.array_equal(many[-1], one)
+
+
 def test_empty_crowd_and_bad_inputs():
     g = grid_10m(0.5)
     rho, v = density_velocity_fields(positions=np.empty((0, 2)), velocities=np.empty((0, 2)), grid=g, radius=0.7)
@@ -94,6 +156,10 @@ def test_empty_crowd_and_bad_inputs():
         FlowConfig(cutoff=2.0)
     with pytest.raises(ConfigError, match="horizon"):
         FlowConfig(horizon=0.0)
+    with pytest.raises(ConfigError, match="transport_radius"):
+        FlowConfig(radius=0.5, transport_radius=0.6)
+    with pytest.raises(ConfigError, match="transport_radius"):
+        FlowConfig(transport_radius=0.0)
 
 
 def _linear_prediction() -> FlowPrediction:

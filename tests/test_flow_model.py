@@ -266,13 +266,51 @@ def test_walkers_blocked_by_a_wall_are_routed_to_where_the_crowd_is_seen_leaving
     free[10, 9:11] = True
     e = np.zeros(grid.shape + (2,))
     e[..., 1] = -1.0  # everyone wants to go down (-y)
-    leaving = np.zeros(grid.shape, bool)
-    leaving[0, 8:12] = True  # people are seen leaving through the bottom border below the gap
+    down = dict(grid=grid, heading=np.array([0.0, -1.0]), lookahead=4.0)
     at = grid.cell_of(np.array([1.25, 6.25]))
-    sides = _route_around_walls(e, free=free, grid=grid, heading=np.array([0.0, -1.0]), lookahead=4.0)
-    seen = _route_around_walls(e, free=free, grid=grid, heading=np.array([0.0, -1.0]), lookahead=4.0, outflow=leaving)
-    assert sides[at[0], at[1], 0] < -0.5  # without evidence: out through the nearest open side, the left border
-    assert seen[at[0], at[1], 0] > 0.5  # with it: along the wall toward the gap
+    # without evidence: through the gap in the wall across the way (the side ahead), not out
+    # through the left border, which is nearer (1.25 m against 4.25 m to the gap)
+    ahead = _route_around_walls(e, free=free, **down)
+    assert ahead[at[0], at[1], 0] > 0.5
+    # people seen leaving through the left border above the wall: that is where the others go too
+    leaving = np.zeros(grid.shape, bool)
+    leaving[12:16, 0] = True
+    seen = _route_around_walls(e, free=free, **down, outflow=leaving)
+    assert seen[at[0], at[1], 0] < -0.5
+    # seen leaving below the gap: toward the gap
+    leaving = np.zeros(grid.shape, bool)
+    leaving[0, 8:12] = True
+    assert _route_around_walls(e, free=free, **down, outflow=leaving)[at[0], at[1], 0] > 0.5
+    # the wall closed: the side ahead cannot be reached, so the way out is a side they can turn to
+    closed = free.copy()
+    closed[10, :] = False
+    turned = _route_around_walls(e, free=closed, **down)
+    assert turned[at[0], at[1], 0] < -0.5
+
+
+def test_a_file_of_walkers_through_a_gap_one_cell_wide_fans_out_below_it():
+    # A wall across y = 0.25 with a 0.5 m gap (one 0.5 m cell); five people in single file walk
+    # down through it at 1 m/s. Their own kernels fan out again below the gap; a kernel-wide
+    # field transported through the gap stays a jet one cell wide.
+    walls = [np.array([[-3, 0], [0, 0], [0, 0.5], [-3, 0.5]]), np.array([[0.5, 0], [3, 0], [3, 0.5], [0.5, 0.5]])]
+    smap = StaticMap.from_polygons(walls, bounds=(-3, -3, 3, 3), resolution=0.05)
+    ys = np.array([1.0, 1.7, 2.4, 3.1, 3.8])
+    file = crowd(np.column_stack([np.full(ys.size, 0.25), ys]), np.tile([0.0, -1.0], (ys.size, 1)))
+
+    def errors(transport_radius):
+        cfg = FlowConfig(horizon=3.0, transport_radius=transport_radius)
+        pred = predict_flow(crowd=file, t0=0.0, config=cfg, static_map=smap, region=(-3, -3, 3, 3))
+        free = ~smap.is_occupied(pred.grid.centres())
+        out = []
+        for h in (1.0, 2.0, 3.0):
+            truth, _ = density_velocity_fields(positions=file.positions + h * file.velocities,
+                                               velocities=file.velocities, grid=pred.grid, radius=0.7, free=free)
+            out.append(np.abs(pred.frame_at(h)[0] - truth).sum() * pred.grid.cell_area / len(file))
+        return np.array(out)
+
+    narrow, wide = errors(0.5), errors(0.7)  # measured: 0.35 0.45 0.42 against 0.47 0.73 0.71
+    assert np.all(narrow < 0.8 * wide)
+    assert narrow.max() < 0.5
 
 
 @pytest.mark.parametrize("resolution", [0.25, 0.5])

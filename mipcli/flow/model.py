@@ -15,7 +15,7 @@ The state the solver carries is the crowd's density estimated with a kernel narr
 fields' (``transport_radius`` R_t < R); each stored frame after the first is its kernel estimate
 with the rest, sqrt(R^2 - R_t^2) (:func:`~mipcli.flow.fields.grid_kernel_fields`), so that the
 predicted frames are the same estimator as the fields of what people actually did (frame 0 is
-that estimate of the crowd at t0, within about 1 % of the fields built from its people). Transporting
+that estimate of the crowd at t0, within 2-3 % of the fields built from its people on 0.5 m cells). Transporting
 the wide estimate itself squeezes it through any passage narrower than the kernel, and it stays
 squeezed: below a 0.5 m exit it is one jet where people's kernels fan out again (docs/flow.md).
 
@@ -67,6 +67,10 @@ from mipcli.types import Crowd
 
 # Below this fraction of the free speed the diagram's shape is too flat to invert for a free speed.
 _MIN_SHAPE = 0.05
+# Routing around walls: the grid sides whose outward normal n has n . heading at least this are
+# ahead of the walkers (within 60 degrees); at least _SIDE_ALIGNMENT, the sides they may turn to.
+_AHEAD_ALIGNMENT = 0.5
+_SIDE_ALIGNMENT = -0.2
 
 
 def weidmann_speed(rho: np.ndarray, diagram: FundamentalDiagram, free_speed=None) -> np.ndarray:
@@ -203,25 +207,34 @@ def _route_around_walls(
 ) -> np.ndarray:
     """``e`` with the cells whose direction meets a wall within ``lookahead`` m turned along the
     geodesic toward the exits: D = shortest distance through free cells (8-neighbour Dijkstra) to
-    the free border cells whose outward normal n has n . heading >= -0.2 (the sides the walkers
-    can be leaving through) and, when any of those is one, where the crowd is seen leaving the grid
-    (``outflow``), direction -grad D. Unchanged when there is no such exit."""
+    free border cells, direction -grad D. The exits, each set used for the cells that cannot reach
+    the sets before it: the border cells where the crowd is seen leaving the grid (``outflow``) on
+    the sides ahead (outward normal n with n . heading >= 0.5), those on the sides the walkers can
+    turn to (n . heading >= -0.2), all cells of the sides ahead, all of the sides they can turn to.
+    Unchanged when there is no such exit."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
     h, w = free.shape
     res = grid.resolution
     unit = np.asarray(heading, float) / np.linalg.norm(heading)
-    exits = np.zeros((h, w), bool)
-    for normal, cells in (((-1.0, 0.0), (slice(None), 0)), ((1.0, 0.0), (slice(None), w - 1)),
-                          ((0.0, -1.0), (0, slice(None))), ((0.0, 1.0), (h - 1, slice(None)))):
-        if np.dot(normal, unit) >= -0.2:
-            exits[cells] = True
-    exits &= free
-    if outflow is not None and (exits & outflow).any():
-        exits &= outflow
-    if not exits.any():
+
+    def exits_within(min_alignment: float) -> np.ndarray:
+        exits = np.zeros((h, w), bool)
+        for normal, cells in (((-1.0, 0.0), (slice(None), 0)), ((1.0, 0.0), (slice(None), w - 1)),
+                              ((0.0, -1.0), (0, slice(None))), ((0.0, 1.0), (h - 1, slice(None)))):
+            if np.dot(normal, unit) >= min_alignment:
+                exits[cells] = True
+        return exits & free
+
+    ahead, sides = exits_within(_AHEAD_ALIGNMENT), exits_within(_SIDE_ALIGNMENT)
+    if not sides.any():
         return e
+    # In order of preference, each used where the ones before cannot be reached: where the crowd
+    # is seen leaving (ahead, then on the sides it may turn to), then the sides ahead (through a gap
+    # in a wall across the way rather than along it), then the sides it may turn to (a corner).
+    leaving = np.zeros((h, w), bool) if outflow is None else outflow
+    exit_sets = [cells for cells in (ahead & leaving, sides & leaving, ahead, sides) if cells.any()]
     # Directions blocked by a wall ahead.
     centres = grid.centres()
     blocked = np.zeros((h, w), bool)
@@ -250,7 +263,14 @@ def _route_around_walls(
         cols += [ib, ia]
         weights += [np.full(ia.size, res * np.hypot(dr, dc))] * 2
     graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(h * w, h * w))
-    dist = dijkstra(graph.tocsr(), indices=index[exits], min_only=True).reshape(h, w)
+    graph = graph.tocsr()
+    dist = np.full((h, w), np.inf)
+    for cells in exit_sets:
+        if np.isfinite(dist[blocked]).all():
+            break
+        # cells that reach no exit of the sets before lie in other connected parts of the free
+        # space: their distances never meet those already set
+        dist = np.where(np.isfinite(dist), dist, dijkstra(graph, indices=index[cells], min_only=True).reshape(h, w))
     finite = np.isfinite(dist)
     padded = np.pad(np.where(finite, dist, np.nan), 1, constant_values=np.nan)
     centre = padded[1:-1, 1:-1]
@@ -434,8 +454,8 @@ def predict_flow(
     if rest > 0.0:
         rho_r, v_r = grid_kernel_fields(rho, v, resolution=grid.resolution, radius=rest, cutoff=config.cutoff,
                                         free=free)
-        # Frame 0 too: it then differs from the fields built from the people (by up to about 1 %
-        # of the peak density, from spreading cell centres rather than positions), but a crowd
+        # Frame 0 too: it then differs from the fields built from the people (by 2-3 % of a lone
+        # walker's peak on 0.5 m cells, from spreading cell centres rather than positions), but a crowd
         # that stands still stays exactly still instead of jumping between frames 0 and 1.
         rho, v = rho_r, v_r
     return FlowPrediction(t0=float(t0), times=times, grid=grid, rho=rho, v=v, outflow=outflow, on_grid=on_grid)
