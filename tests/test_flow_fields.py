@@ -135,7 +135,7 @@ def test_grid_kernel_fields_composes_gaussians_and_handles_many_frames():
     # exp(-d^2/R1^2) * exp(-d^2/R2^2) = exp(-d^2/(R1^2 + R2^2)), up to sampling on 0.25 m cells
     assert np.abs(rho - wide).sum() * g.cell_area < 1e-3
     assert v[rho > 1e-3] == pytest.approx(np.tile([0.5, 0.0], ((rho > 1e-3).sum(), 1)), abs=1e-4)  # float32
-    # more frames than OpenCV takes channels in one call (3 per frame, 512 at most)
+    # many frames at once: each is spread on its own
     frames = np.repeat(narrow[None], 200, axis=0) * np.linspace(0.5, 1.5, 200)[:, None, None]
     many, _ = grid_kernel_fields(frames, np.repeat(nv[None], 200, axis=0), resolution=g.resolution, radius=0.49)
     one, _ = grid_kernel_fields(frames[-1], nv, resolution=g.resolution, radius=0.49)

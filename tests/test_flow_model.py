@@ -342,3 +342,15 @@ def test_a_step_with_nothing_left_to_move_stays_finite():
         relaxation_time=1.0,
     )
     assert np.isfinite(rho).all() and np.isfinite(v).all() and (rho == 0).all() and (outflow == 0).all()
+
+
+def test_the_solvers_diagram_table_follows_weidmanns_curve():
+    from mipcli.flow import solver
+
+    for rho_max in (5.4, 9.0, 15.0):
+        d = FundamentalDiagram(rho_max=rho_max)
+        knots = np.arange(solver._SHAPE_TABLE + 1) * rho_max / solver._SHAPE_TABLE
+        table = weidmann_speed(knots, d) / d.free_speed
+        middles = 0.5 * (knots[1:] + knots[:-1])
+        exact = weidmann_speed(middles, d) / d.free_speed
+        assert np.abs(0.5 * (table[1:] + table[:-1]) - exact).max() < 1e-5

@@ -115,9 +115,6 @@ def density_velocity_fields(
     return rho, v
 
 
-_FRAMES_PER_CALL = 170  # three channels each, within OpenCV's 512
-
-
 def lattice_kernel(resolution: float, radius: float, cutoff: float = 3.0) -> np.ndarray:
     """The 1-D taps exp(-d^2/R^2) at the cell offsets d = k * resolution within cutoff * R,
     normalised to sum 1 (the 2-D kernel is their outer product); one tap of 1 for radius 0."""
@@ -181,29 +178,27 @@ def grid_kernel_fields(
             raise DataError(f"free mask {mask.shape} must match the grid {(h, w)}")
         share = wall_share(mask, taps).astype(np.float32)
     taps32 = taps.astype(np.float32)
-    weighted = rho * share
-    rho_out = np.empty((k, h, w), np.float32)
-    momentum = np.empty((k, h, w, 2), np.float32)
-    # the frames' densities and momenta as the channels of one image, one filter call per chunk
-    # of frames (OpenCV takes at most 512 channels): per-frame calls cost twice as much
-    for first in range(0, k, _FRAMES_PER_CALL):
-        n = min(_FRAMES_PER_CALL, k - first)
-        part = weighted[first:first + n]
-        channels = np.empty((h, w, 3 * n), np.float32)
-        channels[..., :n] = part.transpose(1, 2, 0)
-        channels[..., n:2 * n] = (part * v[first:first + n, ..., 0]).transpose(1, 2, 0)
-        channels[..., 2 * n:] = (part * v[first:first + n, ..., 1]).transpose(1, 2, 0)
-        out = cv2.sepFilter2D(channels, cv2.CV_32F, taps32, taps32, borderType=cv2.BORDER_CONSTANT)
-        out = out.reshape(h, w, 3 * n)
-        rho_out[first:first + n] = out[..., :n].transpose(2, 0, 1)
-        momentum[first:first + n, ..., 0] = out[..., n:2 * n].transpose(2, 0, 1)
-        momentum[first:first + n, ..., 1] = out[..., 2 * n:].transpose(2, 0, 1)
-    np.maximum(rho_out, 0.0, out=rho_out)  # sums of non-negative terms can round below zero only
+    identity = np.ones(1, np.float32)
+    half = taps.size // 2
+    # Density and momenta of every frame stacked as one tall image, each frame with ``half`` zero
+    # rows above and below: the x pass is row by row anyway, and the y pass then cannot reach from
+    # one frame into the next, so two filter calls do all frames (no per-frame calls or copies
+    # into channels, which cost 1.5-2x as much).
+    stack = np.zeros((3, k, h + 2 * half, w), np.float32)
+    middle = stack[:, :, half:half + h]
+    np.multiply(rho, share, out=middle[0])
+    np.multiply(middle[0], v[..., 0], out=middle[1])
+    np.multiply(middle[0], v[..., 1], out=middle[2])
+    tall = stack.reshape(-1, w)
+    along_x = cv2.sepFilter2D(tall, cv2.CV_32F, taps32, identity, borderType=cv2.BORDER_CONSTANT)
+    spread = cv2.sepFilter2D(along_x, cv2.CV_32F, identity, taps32, borderType=cv2.BORDER_CONSTANT)
+    spread = spread.reshape(3, k, h + 2 * half, w)[:, :, half:half + h]
+    rho_out = np.maximum(spread[0], 0.0)  # sums of non-negative terms can round below zero only
     if mask is not None:
         rho_out[:, ~mask] = 0.0
     moving = rho_out >= RHO_EPS
     inverse = np.where(moving, 1.0 / np.where(moving, rho_out, 1.0), 0.0).astype(np.float32)
-    v_out = momentum * inverse[..., None]
+    v_out = np.stack([spread[1] * inverse, spread[2] * inverse], axis=-1)
     if squeeze:
         return rho_out[0], v_out[0]
     return rho_out, v_out

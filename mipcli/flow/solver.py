@@ -111,6 +111,11 @@ def _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box,
                     flux_y[c, i - 1, j] = -south
 
 
+# Entries of the diagram's shape table over [0, rho_max]: linear interpolation between them is
+# within 1e-5 of the curve for jam densities up to 15 1/m^2 (tests/test_flow_model.py).
+_SHAPE_TABLE = 4096
+
+
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _weidmann_shape(dens: float, gamma: float, rho_max: float) -> float:
     """1 - exp(-gamma (1/rho - 1/rho_max)) clipped to [0, 1]; exactly 1 where the exponent would
@@ -124,9 +129,10 @@ def _weidmann_shape(dens: float, gamma: float, rho_max: float) -> float:
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _diagram(rho, static_rho, fd_gamma, rho_max, onset, taps, share, density, scratch, shape, supply):
+def _diagram(rho, static_rho, shape_table, rho_max, onset, taps, share, density, scratch, shape, supply):
     """Per cell, from the total density (static + all classes): the fundamental diagram's shape
-    (it depends on the total only: once per cell, not per class) and the receiving capacity,
+    (it depends on the total only: once per cell, not per class; ``shape_table`` holds it at
+    _SHAPE_TABLE + 1 equally spaced densities over [0, rho_max]) and the receiving capacity,
     1 up to ``onset`` * rho_max, falling linearly to 0 at rho_max (the congested branch of a
     cell-transmission supply function).
 
@@ -163,10 +169,19 @@ def _diagram(rho, static_rho, fd_gamma, rho_max, onset, taps, share, density, sc
                     density[i, j] += scratch[i + d, j] * t
     start = onset * rho_max
     inv_span = 1.0 / max(rho_max - start, 1e-12)
+    # the shape from a table, linearly between its entries (an exp per cell and step was a third
+    # of this function's time; the table is within 1e-5 of the curve, see _SHAPE_TABLE)
+    n_table = shape_table.size - 1
+    per_entry = n_table / rho_max
     for i in range(h):
         for j in range(w):
             dens = density[i, j]
-            shape[i, j] = _weidmann_shape(dens, fd_gamma, rho_max)
+            if dens >= rho_max:
+                shape[i, j] = 0.0
+            else:
+                at = dens * per_entry
+                k = min(int(at), n_table - 1)
+                shape[i, j] = shape_table[k] + (at - k) * (shape_table[k + 1] - shape_table[k])
             supply[i, j] = min(max((rho_max - dens) * inv_span, 0.0), 1.0)
 
 
@@ -442,9 +457,12 @@ def run(
     vf_next = np.empty_like(v_free) if carry_free_speed else v_free
     shape = np.empty((h, w))
     supply = np.empty((h, w))
+    shape_table = np.empty(_SHAPE_TABLE + 1)
+    for k in range(_SHAPE_TABLE + 1):
+        shape_table[k] = _weidmann_shape(k * fd_rho_max / _SHAPE_TABLE, fd_gamma, fd_rho_max)
     density = np.empty((h, w))
     scratch = np.empty((h, w))
-    _diagram(rho, static_rho, fd_gamma, fd_rho_max, congestion_onset, taps, share, density, scratch, shape, supply)
+    _diagram(rho, static_rho, shape_table, fd_rho_max, congestion_onset, taps, share, density, scratch, shape, supply)
     _frame(rho, u, vy, static_rho, rho_eps, rho_out, v_out, 0)
     left = 0.0
     t = 0.0
@@ -478,7 +496,7 @@ def run(
                 left += step * dx * _apply_fluxes(rho, flux_x, flux_y, border, box, r, True, True)
             n_steps += 1
             # the diagram's shape and the supply of the new densities (the next step's supply)
-            _diagram(rho, static_rho, fd_gamma, fd_rho_max, congestion_onset, taps, share, density, scratch, shape, supply)
+            _diagram(rho, static_rho, shape_table, fd_rho_max, congestion_onset, taps, share, density, scratch, shape, supply)
             # momentum: upwind transport of v (and of the walkers' free speed), then relaxation
             if semi_lagrangian:
                 _momentum_sl(u, vy, v_free, u_next, v_next, vf_next, ex, ey, shape, free, open_around, faces, dx,
