@@ -180,6 +180,17 @@ def grid_kernel_fields(
     taps32 = taps.astype(np.float32)
     identity = np.ones(1, np.float32)
     half = taps.size // 2
+    rho_out = np.zeros((k, h, w), np.float32)
+    v_out = np.zeros((k, h, w, 2), np.float32)
+    # only the box around every frame's mass, widened by the kernel's reach, can receive any
+    occupied = (rho > 0).any(axis=0)
+    if not occupied.any():
+        return (rho_out[0], v_out[0]) if squeeze else (rho_out, v_out)
+    rows, cols = np.flatnonzero(occupied.any(axis=1)), np.flatnonzero(occupied.any(axis=0))
+    r0, r1 = max(rows[0] - half, 0), min(rows[-1] + half + 1, h)
+    c0, c1 = max(cols[0] - half, 0), min(cols[-1] + half + 1, w)
+    rho, v, share = rho[:, r0:r1, c0:c1], v[:, r0:r1, c0:c1], share[r0:r1, c0:c1]
+    h, w = r1 - r0, c1 - c0
     # Density and momenta of every frame stacked as one tall image, each frame with ``half`` zero
     # rows above and below: the x pass is row by row anyway, and the y pass then cannot reach from
     # one frame into the next, so two filter calls do all frames (no per-frame calls or copies
@@ -193,12 +204,13 @@ def grid_kernel_fields(
     along_x = cv2.sepFilter2D(tall, cv2.CV_32F, taps32, identity, borderType=cv2.BORDER_CONSTANT)
     spread = cv2.sepFilter2D(along_x, cv2.CV_32F, identity, taps32, borderType=cv2.BORDER_CONSTANT)
     spread = spread.reshape(3, k, h + 2 * half, w)[:, :, half:half + h]
-    rho_out = np.maximum(spread[0], 0.0)  # sums of non-negative terms can round below zero only
+    crop_rho = np.maximum(spread[0], 0.0)  # sums of non-negative terms can round below zero only
     if mask is not None:
-        rho_out[:, ~mask] = 0.0
-    moving = rho_out >= RHO_EPS
-    inverse = np.where(moving, 1.0 / np.where(moving, rho_out, 1.0), 0.0).astype(np.float32)
-    v_out = np.stack([spread[1] * inverse, spread[2] * inverse], axis=-1)
+        crop_rho[:, ~mask[r0:r1, c0:c1]] = 0.0
+    moving = crop_rho >= RHO_EPS
+    inverse = np.where(moving, 1.0 / np.where(moving, crop_rho, 1.0), 0.0).astype(np.float32)
+    rho_out[:, r0:r1, c0:c1] = crop_rho
+    v_out[:, r0:r1, c0:c1] = np.stack([spread[1] * inverse, spread[2] * inverse], axis=-1)
     if squeeze:
         return rho_out[0], v_out[0]
     return rho_out, v_out

@@ -129,7 +129,7 @@ def _weidmann_shape(dens: float, gamma: float, rho_max: float) -> float:
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _diagram(rho, static_rho, shape_table, rho_max, onset, taps, share, density, scratch, shape, supply):
+def _diagram(rho, static_rho, shape_table, rho_max, onset, taps, share, density, scratch, shape, supply, box):
     """Per cell, from the total density (static + all classes): the fundamental diagram's shape
     (it depends on the total only: once per cell, not per class; ``shape_table`` holds it at
     _SHAPE_TABLE + 1 equally spaced densities over [0, rho_max]) and the receiving capacity,
@@ -140,32 +140,44 @@ def _diagram(rho, static_rho, shape_table, rho_max, onset, taps, share, density,
     along x and then y (zero beyond the border; each cell's mass first scaled by ``share``, the
     wall rule of :func:`~mipcli.flow.fields.grid_kernel_fields`), i.e. the crowd's density at the
     fields' kernel radius: the diagram describes the crowd around a walker, and the narrower
-    transported estimate of a lone walker would read as a crowd of one. One tap: no spreading."""
+    transported estimate of a lone walker would read as a crowd of one. One tap: no spreading.
+
+    Only within the classes' boxes (``box``), widened by the kernel's reach and the one cell
+    beyond a box that a flux reads the supply of: no class has mass outside them, so the cells
+    there are used by nothing this frame (the static density is 0 there, or inside a box)."""
     n_cls, h, w = rho.shape
-    for i in range(h):
-        for j in range(w):
+    half = taps.size // 2
+    i0, i1, j0, j1 = h, 0, w, 0
+    for c in range(n_cls):
+        if box[c, 1] > box[c, 0] and box[c, 3] > box[c, 2]:
+            i0, i1 = min(i0, box[c, 0]), max(i1, box[c, 1])
+            j0, j1 = min(j0, box[c, 2]), max(j1, box[c, 3])
+    reach = half + 1
+    i0, i1 = max(i0 - reach, 0), min(i1 + reach, h)
+    j0, j1 = max(j0 - reach, 0), min(j1 + reach, w)
+    for i in range(i0, i1):
+        for j in range(j0, j1):
             dens = static_rho[i, j]
             for c in range(n_cls):
                 dens += rho[c, i, j]
             density[i, j] = dens
-    half = taps.size // 2
     if half > 0:
         # tap by tap over whole rows, so that the innermost loops run along contiguous memory
-        for i in range(h):
-            for j in range(w):
+        for i in range(i0, i1):
+            for j in range(j0, j1):
                 density[i, j] *= share[i, j]
                 scratch[i, j] = 0.0
-        for i in range(h):
+        for i in range(i0, i1):
             for d in range(-half, half + 1):
                 t = taps[d + half]
-                for j in range(max(0, -d), min(w, w - d)):
+                for j in range(max(j0, j0 - d), min(j1, j1 - d)):
                     scratch[i, j] += density[i, j + d] * t
-        for i in range(h):
-            for j in range(w):
+        for i in range(i0, i1):
+            for j in range(j0, j1):
                 density[i, j] = 0.0
-            for d in range(max(-half, -i), min(half, h - 1 - i) + 1):
+            for d in range(max(-half, i0 - i), min(half, i1 - 1 - i) + 1):
                 t = taps[d + half]
-                for j in range(w):
+                for j in range(j0, j1):
                     density[i, j] += scratch[i + d, j] * t
     start = onset * rho_max
     inv_span = 1.0 / max(rho_max - start, 1e-12)
@@ -173,8 +185,8 @@ def _diagram(rho, static_rho, shape_table, rho_max, onset, taps, share, density,
     # of this function's time; the table is within 1e-5 of the curve, see _SHAPE_TABLE)
     n_table = shape_table.size - 1
     per_entry = n_table / rho_max
-    for i in range(h):
-        for j in range(w):
+    for i in range(i0, i1):
+        for j in range(j0, j1):
             dens = density[i, j]
             if dens >= rho_max:
                 shape[i, j] = 0.0
@@ -462,12 +474,16 @@ def run(
         shape_table[k] = _weidmann_shape(k * fd_rho_max / _SHAPE_TABLE, fd_gamma, fd_rho_max)
     density = np.empty((h, w))
     scratch = np.empty((h, w))
-    _diagram(rho, static_rho, shape_table, fd_rho_max, congestion_onset, taps, share, density, scratch, shape, supply)
+    box = np.zeros((n_cls, 4), np.int64)
+    for c in range(n_cls):
+        box[c, 1] = h
+        box[c, 3] = w
+    _diagram(rho, static_rho, shape_table, fd_rho_max, congestion_onset, taps, share, density, scratch, shape, supply,
+             box)
     _frame(rho, u, vy, static_rho, rho_eps, rho_out, v_out, 0)
     left = 0.0
     t = 0.0
     n_steps = 0
-    box = np.zeros((n_cls, 4), np.int64)
     for k in range(1, times.size):
         _class_boxes(rho, u, vy, v_free, times[k] - t, dx, rho_eps, box)
         u_next[:] = u
@@ -496,7 +512,8 @@ def run(
                 left += step * dx * _apply_fluxes(rho, flux_x, flux_y, border, box, r, True, True)
             n_steps += 1
             # the diagram's shape and the supply of the new densities (the next step's supply)
-            _diagram(rho, static_rho, shape_table, fd_rho_max, congestion_onset, taps, share, density, scratch, shape, supply)
+            _diagram(rho, static_rho, shape_table, fd_rho_max, congestion_onset, taps, share, density, scratch, shape,
+                     supply, box)
             # momentum: upwind transport of v (and of the walkers' free speed), then relaxation
             if semi_lagrangian:
                 _momentum_sl(u, vy, v_free, u_next, v_next, vf_next, ex, ey, shape, free, open_around, faces, dx,
