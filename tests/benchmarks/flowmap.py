@@ -8,7 +8,9 @@ Pedestrians are placed uniformly at random (seeded) and walk in four streams (+x
 1.0-1.5 m/s with noise, so that every heading class of the model is populated. Prints the median
 wall time of each stage and writes nothing. Targets (issue 4): build < 20 ms and predict < 50 ms at
 200 pedestrians. The reference is the same field built by a direct per-pedestrian loop over the
-cut-off window (the obvious implementation), reported as a ratio.
+cut-off window (the obvious implementation), reported as a ratio. Then the 8 s prediction on two
+more scenes: the FDP benchmark's hall with walls, and UCY zara01's busiest instant (20 people) on
+a 40 x 40 m grid (skipped without ../shared/data).
 """
 
 from __future__ import annotations
@@ -212,6 +214,30 @@ def main() -> None:
             predict = median_ms(lambda: predict_flow(crowd=crowd, t0=0.0, config=cfg, grid=grid), args.repeats)
             print(f"{n:>6} {build[0]:>7.2f} ({build[1]:>5.2f}) {ref[0]:>7.2f} ({ref[1]:>5.2f}) {ref[1] / build[1]:>6.1f} "
                   f"{predict[0]:>7.1f} ({predict[1]:>5.1f})")
+        other_scenes(args.data, args.repeats)
+
+
+def other_scenes(data: Path, repeats: int) -> None:
+    """The 8 s prediction on a sparse real scene and in a hall with walls, ms: wall (CPU)."""
+    import fdp  # the FDP benchmark's hall: 30 x 16 m, two pillars, 99 people in two streams
+    from mipcli.trajectories import crowd_at, read_trajectories
+
+    cfg = FlowConfig()
+    smap, crowd = fdp.scene(99)[:2]
+    hall = median_ms(lambda: predict_flow(crowd=crowd, t0=0.0, config=cfg, static_map=smap), repeats)
+    print(f"hall with walls ({len(crowd)} people, map-covering grid): {hall[0]:.1f} ({hall[1]:.1f})")
+    zara = data / "eth_ucy" / "crowds_zara01.txt"
+    if not zara.exists():
+        print(f"sparse scene: skipped ({zara} not found)")
+        return
+    df = read_trajectories(zara)
+    counts = df.groupby("t_s")["id"].count()
+    t0 = float(counts.idxmax())
+    busiest = crowd_at(df, t0)
+    lo = busiest.positions.mean(axis=0) - 20.0
+    grid = FlowGrid.covering((lo[0], lo[1], lo[0] + 40.0, lo[1] + 40.0), resolution=cfg.resolution)
+    sparse = median_ms(lambda: predict_flow(crowd=busiest, t0=t0, config=cfg, grid=grid), repeats)
+    print(f"sparse scene (zara01's busiest instant, {len(busiest)} people, 40 x 40 m): {sparse[0]:.1f} ({sparse[1]:.1f})")
 
 
 if __name__ == "__main__":
