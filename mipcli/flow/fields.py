@@ -178,7 +178,6 @@ def grid_kernel_fields(
             raise DataError(f"free mask {mask.shape} must match the grid {(h, w)}")
         share = wall_share(mask, taps).astype(np.float32)
     taps32 = taps.astype(np.float32)
-    identity = np.ones(1, np.float32)
     half = taps.size // 2
     rho_out = np.zeros((k, h, w), np.float32)
     v_out = np.zeros((k, h, w, 2), np.float32)
@@ -192,25 +191,25 @@ def grid_kernel_fields(
     rho, v, share = rho[:, r0:r1, c0:c1], v[:, r0:r1, c0:c1], share[r0:r1, c0:c1]
     h, w = r1 - r0, c1 - c0
     # Density and momenta of every frame stacked as one tall image, each frame with ``half`` zero
-    # rows above and below: the x pass is row by row anyway, and the y pass then cannot reach from
-    # one frame into the next, so two filter calls do all frames (no per-frame calls or copies
-    # into channels, which cost 1.5-2x as much).
+    # rows above and below: the x pass is row by row anyway and leaves those rows zero, so the y
+    # pass cannot reach from one frame into the next, and one filter call does all frames (per-frame
+    # calls or copies into channels cost 1.5-2x as much).
     stack = np.zeros((3, k, h + 2 * half, w), np.float32)
     middle = stack[:, :, half:half + h]
     np.multiply(rho, share, out=middle[0])
     np.multiply(middle[0], v[..., 0], out=middle[1])
     np.multiply(middle[0], v[..., 1], out=middle[2])
-    tall = stack.reshape(-1, w)
-    along_x = cv2.sepFilter2D(tall, cv2.CV_32F, taps32, identity, borderType=cv2.BORDER_CONSTANT)
-    spread = cv2.sepFilter2D(along_x, cv2.CV_32F, identity, taps32, borderType=cv2.BORDER_CONSTANT)
+    spread = cv2.sepFilter2D(stack.reshape(-1, w), cv2.CV_32F, taps32, taps32, borderType=cv2.BORDER_CONSTANT)
     spread = spread.reshape(3, k, h + 2 * half, w)[:, :, half:half + h]
-    crop_rho = np.maximum(spread[0], 0.0)  # sums of non-negative terms can round below zero only
+    crop_rho = rho_out[:, r0:r1, c0:c1]
+    np.maximum(spread[0], 0.0, out=crop_rho)  # sums of non-negative terms can round below zero only
     if mask is not None:
         crop_rho[:, ~mask[r0:r1, c0:c1]] = 0.0
-    moving = crop_rho >= RHO_EPS
-    inverse = np.where(moving, 1.0 / np.where(moving, crop_rho, 1.0), 0.0).astype(np.float32)
-    rho_out[:, r0:r1, c0:c1] = crop_rho
-    v_out[:, r0:r1, c0:c1] = np.stack([spread[1] * inverse, spread[2] * inverse], axis=-1)
+    inverse = np.zeros_like(crop_rho)
+    np.divide(1.0, crop_rho, out=inverse, where=crop_rho >= RHO_EPS)
+    crop_v = v_out[:, r0:r1, c0:c1]
+    np.multiply(spread[1], inverse, out=crop_v[..., 0])
+    np.multiply(spread[2], inverse, out=crop_v[..., 1])
     if squeeze:
         return rho_out[0], v_out[0]
     return rho_out, v_out
