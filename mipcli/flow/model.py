@@ -325,7 +325,7 @@ def desired_velocity(
         positions=crowd.positions, velocities=crowd.velocities, grid=grid,
         radius=config.desired_radius, cutoff=config.cutoff, free=free,
     )
-    speed = np.linalg.norm(v_d, axis=-1)
+    speed = np.hypot(v_d[..., 0], v_d[..., 1])  # np.linalg.norm over the last axis is 3x slower
     moving = (rho_d >= RHO_EPS) & (speed >= max(config.min_speed, 1e-9))
     if free is not None:
         moving &= free
@@ -342,7 +342,7 @@ def desired_velocity(
         into = np.minimum((e * n).sum(axis=-1), 0.0)
         near = sdf < config.wall_distance
         e = np.where(near[..., None], e - into[..., None] * n, e)
-        norm = np.linalg.norm(e, axis=-1, keepdims=True)
+        norm = np.hypot(e[..., 0], e[..., 1])[..., None]
         e = np.where(norm > 1e-6, e / np.maximum(norm, 1e-12), 0.0)
     if free is not None:
         e[~free] = 0.0
@@ -354,7 +354,7 @@ def desired_velocity(
         ok = (rho0 >= 0.01) & (shape > _MIN_SHAPE)
         v_free = np.full(grid.shape, diagram.free_speed)
         if ok.any():
-            observed = np.linalg.norm(v0, axis=-1)
+            observed = np.hypot(v0[..., 0], v0[..., 1])
             v_free[ok] = np.clip(observed[ok] / shape[ok], 0.0, 2.0 * diagram.free_speed)
             v_free = _nearest_fill(v_free, ok)
     return e, v_free
@@ -426,7 +426,7 @@ def predict_flow(
         crowd_rho, crowd_v = grid_kernel_fields(rho_all, crowd_v, resolution=grid.resolution, radius=rest,
                                                 cutoff=config.cutoff, free=free)
     if config.desired_speed == "calibrated":
-        moving = np.linalg.norm(crowd_v, axis=-1) >= config.min_speed
+        moving = np.hypot(crowd_v[..., 0], crowd_v[..., 1]) >= config.min_speed
         densest = float(crowd_rho[moving & (crowd_rho >= RHO_EPS)].max(initial=0.0))
         config = replace(config, diagram=stretched_diagram(config.diagram, densest))
     leaving = None if free is None else _outflow_cells(flux, free)  # where the crowd is seen leaving the grid
