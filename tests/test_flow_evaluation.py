@@ -68,3 +68,20 @@ def test_juelich_corner_with_its_walls_beats_both_baselines_up_to_4_s(shared_dat
     table = summarise(errors)["density_error"]
     for h in (2.0, 4.0):
         assert table.loc[h, "pde"] < table.loc[h, "constant_velocity"] < table.loc[h, "frozen"], table
+
+
+@pytest.mark.shared_data
+def test_juelich_bottleneck_with_its_barriers_pde_beats_the_frozen_field_at_every_horizon(shared_data):
+    from mipcli.flow.evaluation import bottleneck_040_c_56_map
+
+    # a packed queue draining through a 0.5 m exit: its fields are nearly stationary, so holding
+    # them is hard to beat (measured: 0.076 / 0.113 / 0.182 / 0.274 against 0.079 / 0.126 / 0.207 /
+    # 0.337; before the narrower transported density the PDE lost at 1-4 s)
+    df = read_trajectories(shared_data / "juelich" / "bottleneck_040_c_56_h-.txt")
+    ts = frame_times(df)
+    errors = prediction_errors(df, config=FlowConfig(), t0s=np.arange(ts[0] + 1.0, ts[-1] - 8.0, 2.0),
+                               static_map=bottleneck_040_c_56_map())
+    table = summarise(errors)["density_error"]
+    for h in (1.0, 2.0, 4.0, 8.0):
+        assert table.loc[h, "pde"] < table.loc[h, "frozen"], table
+    assert table.loc[8.0, "pde"] < 0.85 * table.loc[8.0, "frozen"]

@@ -29,6 +29,24 @@ from mipcli.trajectories import _TrackIndex, crowd_at
 
 METHODS = ("pde", "frozen", "constant_velocity")
 
+# The barriers of the Juelich bottleneck run 040_c_56_h- (a 0.5 m wide, 1 m long exit at
+# x = -0.25..0.25, y = -1.1..0, in a 5.6 m wide waiting area), as JuPedSim's getting-started guide
+# describes that experiment's geometry; the data set ships none. Obstacle polygons in m, the hall
+# around them (BOTTLENECK_040_C_56_HALL) walkable.
+BOTTLENECK_040_C_56_BARRIERS = (
+    ((-0.7, -1.1), (-0.25, -1.1), (-0.25, -0.15), (-0.4, 0.0), (-2.8, 0.0), (-2.8, 6.7), (-3.05, 6.7),
+     (-3.05, -0.3), (-0.7, -0.3), (-0.7, -1.0)),
+    ((0.25, -1.1), (0.7, -1.1), (0.7, -0.3), (3.05, -0.3), (3.05, 6.7), (2.8, 6.7), (2.8, 0.0), (0.4, 0.0),
+     (0.25, -0.15), (0.25, -1.1)),
+)
+BOTTLENECK_040_C_56_HALL = (-3.5, -2.0, 3.5, 8.0)
+
+
+def bottleneck_040_c_56_map(resolution: float = 0.05) -> StaticMap:
+    """The static map of the bottleneck run's barriers (see BOTTLENECK_040_C_56_BARRIERS)."""
+    return StaticMap.from_polygons([np.array(b) for b in BOTTLENECK_040_C_56_BARRIERS],
+                                   bounds=BOTTLENECK_040_C_56_HALL, resolution=resolution)
+
 
 def recording_grid(df: pd.DataFrame, *, resolution: float, margin: float = 0.0) -> FlowGrid:
     """The grid covering every recorded position of a trajectory table plus ``margin`` m (0: the

@@ -65,17 +65,6 @@ def median_ms(fn, repeats: int) -> tuple[float, float]:
     return 1e3 * float(np.median(wall)), 1e3 * float(np.median(cpu))
 
 
-# The barriers of the bottleneck run 040_c_56_h- (a 0.5 m wide, 1 m long exit in a 5.6 m wide
-# waiting area), as JuPedSim's getting-started guide describes that experiment's geometry; the data
-# set itself ships no geometry for it. Obstacle polygons in m; the hall around them is walkable.
-BOTTLENECK_BARRIERS = [
-    [(-0.7, -1.1), (-0.25, -1.1), (-0.25, -0.15), (-0.4, 0.0), (-2.8, 0.0), (-2.8, 6.7), (-3.05, 6.7),
-     (-3.05, -0.3), (-0.7, -0.3), (-0.7, -1.0)],
-    [(0.25, -1.1), (0.7, -1.1), (0.7, -0.3), (3.05, -0.3), (3.05, 6.7), (2.8, 6.7), (2.8, 0.0), (0.4, 0.0),
-     (0.25, -0.15), (0.25, -1.1)],
-]
-BOTTLENECK_HALL = (-3.5, -2.0, 3.5, 8.0)
-
 RECORDINGS = {  # label: (trajectories, step between start times (s), geometry or None)
     "ETH hotel": ("eth_ucy/biwi_hotel.txt", 2.0, None),
     "UCY zara01": ("eth_ucy/crowds_zara01.txt", 2.0, None),
@@ -96,8 +85,7 @@ def accuracy(data: Path, img: Path) -> None:
     import matplotlib.pyplot as plt
     import pandas as pd
 
-    from mipcli.flow.evaluation import prediction_errors, summarise
-    from mipcli.geometry import StaticMap
+    from mipcli.flow.evaluation import bottleneck_040_c_56_map, prediction_errors, summarise
     from mipcli.trajectories import crowd_at, frame_times, read_jps_geometry, read_trajectories
 
     cfg = FlowConfig()
@@ -105,8 +93,7 @@ def accuracy(data: Path, img: Path) -> None:
     for label, (name, step, geometry) in RECORDINGS.items():
         df = read_trajectories(data / name)
         if geometry == "barriers":
-            smap = StaticMap.from_polygons([np.array(b) for b in BOTTLENECK_BARRIERS], bounds=BOTTLENECK_HALL,
-                                           resolution=0.05)
+            smap = bottleneck_040_c_56_map()
         else:
             smap = None if geometry is None else read_jps_geometry(data / geometry, inside=df[["x_m", "y_m"]].to_numpy())
         ts = frame_times(df)

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from mipcli.flow.evaluation import BOTTLENECK_040_C_56_BARRIERS
 from mipcli.sim import CrowdParams, SocialForceParams
 from mipcli.sim.crowd import CrowdSim, schedule_from_arrays
 from mipcli.sim.scenario import Scenario
@@ -41,10 +42,7 @@ BOTTLENECK_FILE = "bottleneck_040_c_56_h-.txt"
 CAMERA_X = (-5.5, 4.7)
 MEASUREMENT_AREA = [(-1.5, 0.5), (1.5, 0.5), (1.5, 4.5), (-1.5, 4.5)]
 BOTTLENECK_AREA_IN_FRONT = [(-0.4, 0.5), (0.4, 0.5), (0.4, 1.3), (-0.4, 1.3)]  # PedPy's demo area
-BOTTLENECK_BARRIERS = [
-    [(-0.7, -1.1), (-0.25, -1.1), (-0.25, -0.15), (-0.4, 0.0), (-2.8, 0.0), (-2.8, 6.7), (-3.05, 6.7), (-3.05, -0.3), (-0.7, -0.3)],
-    [(0.25, -1.1), (0.7, -1.1), (0.7, -0.3), (3.05, -0.3), (3.05, 6.7), (2.8, 6.7), (2.8, 0.0), (0.4, 0.0), (0.25, -0.15)],
-]
+BOTTLENECK_BARRIERS = [list(b) for b in BOTTLENECK_040_C_56_BARRIERS]
 BOTTLENECK_AREA = [(3.5, -2.0), (3.5, 8.0), (-3.5, 8.0), (-3.5, -2.0)]
 LINE = [(0.25, 0.0), (-0.25, 0.0)]
 
