@@ -100,8 +100,8 @@ class FlowConfig:
     output_rate: float = 1.0
 
     def __post_init__(self) -> None:
-        positive = ("radius", "transport_radius", "resolution", "prediction_resolution", "horizon", "dt", "relaxation_time",
-                    "desired_radius", "window", "output_rate")
+        positive = ("radius", "transport_radius", "resolution", "prediction_resolution", "horizon", "dt",
+                    "relaxation_time", "desired_radius", "window", "output_rate")
         for name in positive:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):

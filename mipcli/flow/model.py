@@ -12,11 +12,11 @@ V_des at the observed density equals the observed speed (people who queue keep q
 who stroll keep strolling), and density changes then move the speed along Weidmann's curve.
 
 The state the solver carries is the crowd's density estimated with a kernel narrower than the
-fields' (``transport_radius`` R_t < R); each stored frame after the first is its kernel estimate
-with the rest, sqrt(R^2 - R_t^2) (:func:`~mipcli.flow.fields.grid_kernel_fields`), so that the
-predicted frames are the same estimator as the fields of what people actually did (frame 0 is
-that estimate of the crowd at t0, within 2-3 % of the fields built from its people on 0.5 m cells). Transporting
-the wide estimate itself squeezes it through any passage narrower than the kernel, and it stays
+fields' (``transport_radius`` R_t < R); each stored frame is its kernel estimate with the rest,
+sqrt(R^2 - R_t^2) (:func:`~mipcli.flow.fields.grid_kernel_fields`), so that the predicted frames
+are the same estimator as the fields of what people actually did (frame 0 is that estimate of the
+crowd at t0, within 2-3 % of the fields built from its people on 0.5 m cells). Transporting the
+wide estimate itself squeezes it through any passage narrower than the kernel, and it stays
 squeezed: below a 0.5 m exit it is one jet where people's kernels fan out again (docs/flow.md).
 
 Numerics (finite volume on the cells of the grid):
@@ -452,12 +452,11 @@ def predict_flow(
     )
     on_grid = rho.sum(axis=(1, 2), dtype=float) * grid.cell_area
     if rest > 0.0:
-        rho_r, v_r = grid_kernel_fields(rho, v, resolution=grid.resolution, radius=rest, cutoff=config.cutoff,
-                                        free=free)
         # Frame 0 too: it then differs from the fields built from the people (by 2-3 % of a lone
-        # walker's peak on 0.5 m cells, from spreading cell centres rather than positions), but a crowd
-        # that stands still stays exactly still instead of jumping between frames 0 and 1.
-        rho, v = rho_r, v_r
+        # walker's peak on 0.5 m cells, from spreading cell centres rather than positions), but a
+        # crowd that stands still stays exactly still instead of jumping between frames 0 and 1.
+        rho, v = grid_kernel_fields(rho, v, resolution=grid.resolution, radius=rest, cutoff=config.cutoff,
+                                    free=free)
     return FlowPrediction(t0=float(t0), times=times, grid=grid, rho=rho, v=v, outflow=outflow, on_grid=on_grid)
 
 
