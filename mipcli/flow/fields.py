@@ -160,7 +160,8 @@ def grid_kernel_fields(
     free cells instead, and rho' = v' = 0 in walls; what would spread beyond an open border (the
     border cells taken to continue, as there) is dropped, as a person's kernel is.
     Gaussians compose, so spreading a field estimated with radius R1 by R2 gives the estimate with
-    sqrt(R1^2 + R2^2) (up to the cell-centred sampling). Both outputs are float32, as stored frames are.
+    sqrt(R1^2 + R2^2) (up to the cell-centred sampling). Both outputs are float32, as stored frames
+    are.
     """
     rho = np.asarray(rho, dtype=np.float32)
     squeeze = rho.ndim == 2
