@@ -345,12 +345,13 @@ def test_a_step_with_nothing_left_to_move_stays_finite():
 
 
 def test_the_solvers_diagram_table_follows_weidmanns_curve():
-    from mipcli.flow import solver
+    from mipcli.flow.model import diagram_table
 
     for rho_max in (5.4, 9.0, 15.0):
         d = FundamentalDiagram(rho_max=rho_max)
-        knots = np.arange(solver._SHAPE_TABLE + 1) * rho_max / solver._SHAPE_TABLE
-        table = weidmann_speed(knots, d) / d.free_speed
-        middles = 0.5 * (knots[1:] + knots[:-1])
+        table = diagram_table(d)
+        knots = np.linspace(0.0, rho_max, table.size)
+        assert table == pytest.approx(weidmann_speed(knots, d) / d.free_speed, abs=1e-12)
+        middles = 0.5 * (knots[1:] + knots[:-1])  # the worst place for the linear reading
         exact = weidmann_speed(middles, d) / d.free_speed
         assert np.abs(0.5 * (table[1:] + table[:-1]) - exact).max() < 1e-5

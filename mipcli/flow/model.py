@@ -84,6 +84,17 @@ def _weidmann_shape(rho: np.ndarray, diagram: FundamentalDiagram) -> np.ndarray:
     return np.clip(1.0 - np.exp(-diagram.gamma * (1.0 / rho - 1.0 / diagram.rho_max)), 0.0, 1.0)
 
 
+# Entries of the solver's table of the diagram's shape: linear interpolation between them is within
+# 1e-5 of the curve for jam densities up to 15 1/m^2 (tests/test_flow_model.py).
+_SHAPE_TABLE = 4096
+
+
+def diagram_table(diagram: FundamentalDiagram) -> np.ndarray:
+    """Weidmann's shape 1 - exp(-gamma (1/rho - 1/rho_max)) at _SHAPE_TABLE + 1 equally spaced
+    densities over [0, rho_max]: the solver reads it linearly between entries."""
+    return _weidmann_shape(np.linspace(0.0, diagram.rho_max, _SHAPE_TABLE + 1), diagram)
+
+
 # The densest cell where people are seen moving keeps at least this fraction of its free speed.
 _MOVING_SHAPE = 0.1
 
@@ -514,7 +525,7 @@ def integrate(
     solver.run(
         rho, u, vy, v_free, np.ascontiguousarray(e[..., 0]), np.ascontiguousarray(e[..., 1]), static_rho, free,
         np.asarray(times, float), float(resolution), float(relaxation_time), float(cfl), scheme != "upwind",
-        carry_free_speed, float(diagram.gamma), float(diagram.rho_max), float(congestion_onset), RHO_EPS,
+        carry_free_speed, diagram_table(diagram), float(diagram.rho_max), float(congestion_onset), RHO_EPS,
         scheme == "split", momentum == "semi-lagrangian", taps, share, rho_out, v_out, outflow,
     )
     return rho_out, v_out, outflow

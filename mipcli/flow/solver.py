@@ -111,28 +111,11 @@ def _fluxes(rho, u, vy, fu, fv, open_x, open_y, free, second_order, supply, box,
                     flux_y[c, i - 1, j] = -south
 
 
-# Entries of the diagram's shape table over [0, rho_max]: linear interpolation between them is
-# within 1e-5 of the curve for jam densities up to 15 1/m^2 (tests/test_flow_model.py).
-_SHAPE_TABLE = 4096
-
-
-@nb.njit(cache=True, error_model="numpy", inline="always")
-def _weidmann_shape(dens: float, gamma: float, rho_max: float) -> float:
-    """1 - exp(-gamma (1/rho - 1/rho_max)) clipped to [0, 1]; exactly 1 where the exponent would
-    underflow (libm's exp is slow there, and most cells of a grid are empty)."""
-    if dens >= rho_max:
-        return 0.0
-    x = gamma * (1.0 / max(dens, 1e-300) - 1.0 / rho_max)
-    if x > 40.0:
-        return 1.0
-    return 1.0 - np.exp(-x)
-
-
 @nb.njit(cache=True, error_model="numpy")
 def _diagram(rho, static_rho, shape_table, rho_max, onset, taps, share, density, scratch, shape, supply, box):
     """Per cell, from the total density (static + all classes): the fundamental diagram's shape
     (it depends on the total only: once per cell, not per class; ``shape_table`` holds it at
-    _SHAPE_TABLE + 1 equally spaced densities over [0, rho_max]) and the receiving capacity,
+    equally spaced densities over [0, rho_max], :func:`mipcli.flow.model.diagram_table`) and the receiving capacity,
     1 up to ``onset`` * rho_max, falling linearly to 0 at rho_max (the congested branch of a
     cell-transmission supply function).
 
@@ -182,7 +165,7 @@ def _diagram(rho, static_rho, shape_table, rho_max, onset, taps, share, density,
     start = onset * rho_max
     inv_span = 1.0 / max(rho_max - start, 1e-12)
     # the shape from a table, linearly between its entries (an exp per cell and step was a third
-    # of this function's time; the table is within 1e-5 of the curve, see _SHAPE_TABLE)
+    # of this function's time)
     n_table = shape_table.size - 1
     per_entry = n_table / rho_max
     for i in range(i0, i1):
@@ -416,7 +399,7 @@ def _apply_fluxes(rho, flux_x, flux_y, border, box, r, do_x, do_y):
 @nb.njit(cache=True, error_model="numpy")
 def run(
     rho, u, vy, v_free, ex, ey, static_rho, free, times, dx, relaxation_time, cfl, second_order,
-    carry_free_speed, fd_gamma, fd_rho_max, congestion_onset, rho_eps, split, semi_lagrangian, taps, share,
+    carry_free_speed, shape_table, fd_rho_max, congestion_onset, rho_eps, split, semi_lagrangian, taps, share,
     rho_out, v_out, outflow,
 ):
     """Integrate in place from times[0] = 0 to times[-1]; write frame k's total density and mean
@@ -469,9 +452,6 @@ def run(
     vf_next = np.empty_like(v_free) if carry_free_speed else v_free
     shape = np.empty((h, w))
     supply = np.empty((h, w))
-    shape_table = np.empty(_SHAPE_TABLE + 1)
-    for k in range(_SHAPE_TABLE + 1):
-        shape_table[k] = _weidmann_shape(k * fd_rho_max / _SHAPE_TABLE, fd_gamma, fd_rho_max)
     density = np.empty((h, w))
     scratch = np.empty((h, w))
     box = np.zeros((n_cls, 4), np.int64)
