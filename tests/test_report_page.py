@@ -95,7 +95,9 @@ def test_summary_page_tables_distributions_and_correlation(tmp_path):
     page = report.html.read_text()
     _assert_every_plot_has_data(page, ["distributions"])
     assert "Table II layout: no minor counterflow" in page and "Spearman" in page
-    assert page.count('<table class="scores">') == 4  # Table II (NC-DT), the extra metrics (2), the correlation
+    # Table II (NC-DT), the outcomes by fault, the extra metrics (2), the correlation
+    assert page.count('<table class="scores">') == 5
+    assert "At Fault (%)" in page
     md = report.markdown.read_text()
     assert md.startswith("# grid") and "| NC-DT | mip | 4 |" in md
     tidy = pd.read_csv(tmp_path / "summary.csv")

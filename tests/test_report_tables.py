@@ -105,3 +105,24 @@ def test_timeout_and_execution_time_are_never_best_for_colliding_early():
     crashed = [dict(r, collision=1.0, success=0.0, timeout=0.0) for r in rows]
     none = paper_table(scores=_scores(crashed))
     assert not none.best["Timeout Rate (%)"].any() and not none.best["Execution Time (s)"].any()
+
+
+def test_outcome_table_splits_collisions_by_fault():
+    from mipcli.report.tables import OUTCOME_TABLE
+
+    # A: of 4 episodes one collision, the robot moving into a person; B: two collisions, both a
+    # person walking into the standing robot, and one episode that left the area.
+    rows = [{"scenario": "S", "policy": "A", "collision": c, "collisions_at_fault": c, "collisions_not_at_fault": 0.0,
+             "left_area": 0.0} for c in (1.0, 0.0, 0.0, 0.0)]
+    rows += [{"scenario": "S", "policy": "B", "collision": c, "collisions_at_fault": 0.0, "collisions_not_at_fault": c,
+              "left_area": a} for c, a in ((1.0, 0.0), (1.0, 0.0), (0.0, 1.0), (0.0, 0.0))]
+    table = paper_table(scores=_scores(rows), columns=OUTCOME_TABLE)
+    cells = table.cells.set_index(["Scenario", "Method"])
+    assert cells.loc[("S", "A"), "At Fault (%)"].startswith("25.00 [")
+    assert cells.loc[("S", "A"), "Not At Fault (%)"].startswith("0.00 [")
+    assert cells.loc[("S", "B"), "Not At Fault (%)"].startswith("50.00 [")
+    assert cells.loc[("S", "B"), "Left Area (%)"].startswith("25.00 [")
+    best = table.best.set_index(table.cells["Method"])
+    # B collides more often but never at fault: the at-fault column marks B, the total marks A.
+    assert best.loc["B", "At Fault (%)"] and not best.loc["A", "At Fault (%)"]
+    assert best.loc["A", "Collision Rate (%)"] and not best.loc["B", "Collision Rate (%)"]

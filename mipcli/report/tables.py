@@ -60,8 +60,19 @@ EXTRA_TABLE = (
     Column("deviation_max_m", "Ped Deviation max (m)", False, 3),
 )
 
+# The collision rate split by who moved into whom (mipcli.metrics.safety: at fault when the robot's
+# speed towards the person exceeds the fault speed at contact) and the episodes that ended by leaving
+# the scenario's area: a method is judged on what it did, not on being walked into while standing.
+OUTCOME_TABLE = (
+    Column("collision", "Collision Rate (%)", False),
+    Column("collisions_at_fault", "At Fault (%)", False),
+    Column("collisions_not_at_fault", "Not At Fault (%)", False),
+    Column("left_area", "Left Area (%)", False),
+)
+
 # The extra metrics in two tables, so that each fits a 1280 px window beside the three key columns.
 EXTRA_GROUPS = (
+    ("collisions by fault, episodes that left the area", OUTCOME_TABLE),
     ("people met, distances, path shape", EXTRA_TABLE[:6]),
     ("disturbance (IDP, FDP, pedestrian deviation)", EXTRA_TABLE[6:]),
 )
@@ -252,4 +263,4 @@ def correlation_table(*, correlation: pd.DataFrame) -> Table:
     return Table(cells=cells, best=pd.DataFrame(False, index=cells.index, columns=cells.columns), data=correlation)
 
 
-__all__ = ["Column", "RANKING_NOTE", "PAPER_TABLE", "EXTRA_TABLE", "EXTRA_GROUPS", "PAPER_GROUPS", "Table", "paper_group", "paper_table", "correlation_table"]
+__all__ = ["Column", "RANKING_NOTE", "PAPER_TABLE", "EXTRA_TABLE", "OUTCOME_TABLE", "EXTRA_GROUPS", "PAPER_GROUPS", "Table", "paper_group", "paper_table", "correlation_table"]
