@@ -34,6 +34,22 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from mipcli.awareness import body_heading_aware
+from mipcli.sim import _kernels as K
+from mipcli.sim._kernels import (
+    HAVE_NUMBA,
+    R_COLLISION,
+    R_HAS_HEADING,
+    R_HEADING_COS,
+    R_HEADING_SIN,
+    R_MODE,
+    R_RADIUS,
+    R_SIZE,
+    R_VX,
+    R_VY,
+    R_X,
+    R_Y,
+    crowd_step,
+)
 from mipcli.sim.scenario import Scenario
 from mipcli.sim.social_force import (
     SocialForceParams,
@@ -45,6 +61,7 @@ from mipcli.sim.social_force import (
     contact_forces,
     robot_forces,
     segments_crossed,
+    skip_ratio,
 )
 
 KINDS = ("pedestrian", "rider")
@@ -275,6 +292,11 @@ class CrowdSim:
     gaze: np.ndarray = field(default_factory=lambda: np.empty(0))
     seen: np.ndarray = field(default_factory=lambda: np.empty(0))  # last time the robot was noticed, s
     since: np.ndarray = field(default_factory=lambda: np.empty(0))  # since when the robot is in view, s (inf: not)
+    compiled: bool = True  # the step as one numba kernel (when numba is present); False: the numpy path
+    _prm: np.ndarray | None = field(default=None, repr=False, compare=False)
+    _prm_key: tuple | None = field(default=None, repr=False, compare=False)
+    _n_groups: int = field(default=-1, repr=False, compare=False)
+    _robot_vector: np.ndarray = field(default_factory=lambda: np.zeros(R_SIZE), repr=False, compare=False)
 
     @classmethod
     def create(
@@ -327,7 +349,7 @@ class CrowdSim:
     def fork(self) -> "CrowdSim":
         """An independent copy (the schedule and scenario are shared, read-only)."""
         other = copy.copy(self)
-        for name in ("ids", "pos", "vel", "yaw", "wp", "slow_time", "gait", "aware", "gaze", "seen", "since"):
+        for name in ("ids", "pos", "vel", "yaw", "wp", "slow_time", "gait", "aware", "gaze", "seen", "since", "_robot_vector"):
             setattr(other, name, getattr(self, name).copy())
         return other
 
@@ -403,10 +425,50 @@ class CrowdSim:
         """Advance by ``dt`` seconds: spawn, forces, integration, waypoints, sinks.
 
         The robot term acts on the pedestrians aware at the last :meth:`update_perception` call,
-        or on everyone with ``everyone_avoids`` (the parked robot of the warm-up).
+        or on everyone with ``everyone_avoids`` (the parked robot of the warm-up). With numba the
+        whole step is one compiled call (:func:`mipcli.sim._kernels.crowd_step`); ``compiled =
+        False`` (or no numba) runs the same model term by term with numpy (``_step_numpy``).
         """
-        dt = self.dt
         self._spawn()
+        if self.ids.size:
+            if self.compiled and HAVE_NUMBA:
+                self._step_compiled(robot, everyone_avoids)
+            else:
+                self._step_numpy(robot, everyone_avoids)
+        self.step_index += 1
+
+    def _step_compiled(self, robot: RobotObstacle | None, everyone_avoids: bool) -> None:
+        s = self.schedule
+        key = (self.sf, self.params, self.scenario, self.dt, self.pedestrian_radius)
+        if self._prm_key is None or any(a is not b for a, b in zip(key, self._prm_key)):
+            # Rebuilt only when a parameter object is replaced (they are frozen): comparing by
+            # identity costs nothing per step, comparing the dataclasses' fields would.
+            self._prm_key = key
+            self._prm = step_parameters(self)
+        if self._n_groups < 0:
+            self._n_groups = int(s.group.max()) + 1 if s.group.size else 0
+        rob = self._robot_vector
+        if robot is None:
+            rob[R_MODE] = 0.0
+        else:
+            rob[R_MODE] = 1.0 if robot.parked_clearance is None else 2.0
+            rob[R_X], rob[R_Y] = robot.xy[0], robot.xy[1]
+            rob[R_VX], rob[R_VY] = robot.velocity[0], robot.velocity[1]
+            rob[R_RADIUS] = robot.radius
+            rob[R_COLLISION] = 0.0 if robot.parked_clearance is None else robot.parked_clearance
+            rob[R_HAS_HEADING] = 0.0 if robot.heading is None else 1.0
+            if robot.heading is not None:
+                rob[R_HEADING_COS], rob[R_HEADING_SIN] = math.cos(robot.heading), math.sin(robot.heading)
+        keep = np.empty(self.ids.size, dtype=bool)
+        stay = crowd_step(
+            self.pos, self.vel, self.yaw, self.gait, self.slow_time, self.wp, self.ids, self.aware, bool(everyone_avoids),
+            s.targets, s.leg_dir, s.route_len, s.desired_speed, s.group, self._n_groups, self.segments, rob, self._prm, keep,
+        )
+        if stay < keep.size:
+            self._keep(keep)
+
+    def _step_numpy(self, robot: RobotObstacle | None, everyone_avoids: bool) -> None:
+        dt = self.dt
         s = self.schedule
         n = self.ids.size
         if n:
@@ -476,7 +538,6 @@ class CrowdSim:
             self.yaw = np.where(moving, _wrap(self.yaw + alpha * _wrap(heading - self.yaw)), self.yaw)
             self.slow_time = np.where(speed < 0.05, self.slow_time + dt, 0.0)
             self._advance_waypoints()
-        self.step_index += 1
 
     def _slide(self, idx: np.ndarray, new_pos: np.ndarray, vel: np.ndarray, nearest: tuple[np.ndarray, np.ndarray]) -> None:
         """Remove the into-the-wall part of the step and velocity of ``idx``; stay put if still bad."""
@@ -540,6 +601,46 @@ class CrowdSim:
             desired_speed=s.desired_speed[self.ids],
             gait_phase=self.gait.copy(),
         )
+
+
+def step_parameters(sim: CrowdSim) -> np.ndarray:
+    """The parameter vector of :func:`mipcli.sim._kernels.crowd_step` (layout ``P_*`` there)."""
+    sf, p = sim.sf, sim.params
+    prm = np.zeros(K.P_SIZE)
+    prm[K.P_DT] = sim.dt
+    prm[K.P_CUTOFF] = sf.neighbour_cutoff
+    prm[K.P_SKIP] = skip_ratio(sf)
+    prm[K.P_LAMBDA] = sf.lambda_importance
+    prm[K.P_GAMMA] = sf.gamma
+    prm[K.P_N] = sf.n
+    prm[K.P_N_PRIME] = sf.n_prime
+    prm[K.P_TAU] = sf.relaxation_time
+    prm[K.P_K_DESIRED] = sf.factor_desired
+    prm[K.P_K_SOCIAL] = sf.factor_social
+    prm[K.P_K_OBSTACLE] = sf.factor_obstacle
+    prm[K.P_SIGMA_OBSTACLE] = sf.obstacle_sigma
+    prm[K.P_R_OBSTACLE] = sf.obstacle_radius
+    prm[K.P_K_BODY] = sf.body_factor
+    prm[K.P_SIGMA_BODY] = sf.body_sigma
+    prm[K.P_BODY_DIAMETER] = 2.0 * (0.25 if sf.body_radius is None else float(sf.body_radius))
+    prm[K.P_K_ROBOT] = sf.factor_robot
+    prm[K.P_SIGMA_ROBOT] = sf.robot_sigma
+    prm[K.P_K_CONTACT] = sf.contact_factor
+    prm[K.P_SIGMA_CONTACT] = sf.contact_sigma
+    prm[K.P_K_PARKED] = sf.parked_factor
+    prm[K.P_SIGMA_PARKED] = sf.parked_sigma
+    prm[K.P_CLEARANCE_PARKED] = sf.parked_clearance
+    prm[K.P_PATH_PARKED] = sf.parked_path
+    prm[K.P_K_GROUP] = sf.factor_group
+    prm[K.P_D_GROUP] = sf.group_distance
+    prm[K.P_WALL_CLEARANCE] = sf.wall_clearance
+    prm[K.P_PED_RADIUS] = sim.pedestrian_radius
+    prm[K.P_MIN_HEADING_SPEED] = p.min_heading_speed
+    prm[K.P_YAW_ALPHA] = 1.0 - math.exp(-sim.dt / p.body_yaw_tau)
+    prm[K.P_GAIT_STRIDE] = p.gait_stride
+    prm[K.P_STUCK_TIME] = p.stuck_time
+    prm[K.P_XMIN], prm[K.P_YMIN], prm[K.P_XMAX], prm[K.P_YMAX] = sim.scenario.bounds
+    return prm
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
