@@ -72,15 +72,52 @@ def match_boxes(
     return MatchCounts(tp=tp, fp=fp, fn=int((~taken).sum()))
 
 
-def match_points(detections: np.ndarray, truth: np.ndarray, *, radius: float) -> MatchCounts:
+def match_points(
+    detections: np.ndarray, truth: np.ndarray, *, radius: float, ignore: np.ndarray | None = None
+) -> MatchCounts:
     """One-to-one matching of 2-D positions (m) minimising total distance (Hungarian), a pair
-    counting only when closer than ``radius`` m."""
+    counting only when closer than ``radius`` m. A detection matched to no true position that lies
+    inside an ``ignore`` box (rows ``x_min, y_min, x_max, y_max``, m: someone the labels miss)
+    counts as neither TP nor FP. ``truth`` None: nobody labelled."""
     det = np.asarray(detections, dtype=float).reshape(-1, 2)
-    gt = np.asarray(truth, dtype=float).reshape(-1, 2)
-    if len(det) == 0 or len(gt) == 0:
-        return MatchCounts(tp=0, fp=len(det), fn=len(gt))
-    d = np.hypot(det[:, None, 0] - gt[None, :, 0], det[:, None, 1] - gt[None, :, 1])
-    cost = np.where(d <= radius, d, 1e6)
-    rows, cols = linear_sum_assignment(cost)
-    tp = int((d[rows, cols] <= radius).sum())
-    return MatchCounts(tp=tp, fp=len(det) - tp, fn=len(gt) - tp)
+    gt = np.empty((0, 2)) if truth is None else np.asarray(truth, dtype=float).reshape(-1, 2)
+    ign = np.empty((0, 4)) if ignore is None else np.asarray(ignore, dtype=float).reshape(-1, 4)
+    matched = np.zeros(len(det), dtype=bool)
+    if len(det) and len(gt):
+        d = np.hypot(det[:, None, 0] - gt[None, :, 0], det[:, None, 1] - gt[None, :, 1])
+        cost = np.where(d <= radius, d, 1e6)
+        rows, cols = linear_sum_assignment(cost)
+        matched[rows[d[rows, cols] <= radius]] = True
+    tp = int(matched.sum())
+    free = det[~matched]
+    inside = (
+        (free[:, None, 0] >= ign[None, :, 0]) & (free[:, None, 0] <= ign[None, :, 2])
+        & (free[:, None, 1] >= ign[None, :, 1]) & (free[:, None, 1] <= ign[None, :, 3])
+    ).any(axis=1)
+    return MatchCounts(tp=tp, fp=int((~inside).sum()), fn=len(gt) - tp)
+
+
+def labels_on_structure(
+    ranges: np.ndarray, angle_min: float, angle_increment: float, truth: np.ndarray, *,
+    tolerance: float = 0.1, fraction: float = 0.9, beams: int = 2,
+) -> np.ndarray:
+    """Per labelled 2-D position (k, 2, laser frame, m): True when it lies on the room, not on a
+    person: at least ``fraction`` of all the recording's scans (``ranges`` (scans, beams), m, NaN
+    where invalid) read, on its bearing or up to ``beams`` beams beside it, a range within
+    ``tolerance`` m of its distance. A wall or cupboard is there in (almost) every scan; a walking
+    person's leg stands in one place for a stride or two."""
+    t = np.asarray(truth, dtype=float).reshape(-1, 2)
+    r = np.asarray(ranges, dtype=float)
+    out = np.zeros(len(t), dtype=bool)
+    if len(t) == 0 or r.size == 0:
+        return out
+    b = np.rint((np.arctan2(t[:, 1], t[:, 0]) - angle_min) / angle_increment).astype(int)
+    dist = np.hypot(t[:, 0], t[:, 1])
+    n_beams = r.shape[1]
+    with np.errstate(invalid="ignore"):
+        for i in range(len(t)):
+            if b[i] < -beams or b[i] >= n_beams + beams:
+                continue
+            cols = r[:, max(b[i] - beams, 0): min(b[i] + beams + 1, n_beams)]
+            out[i] = (np.abs(cols - dist[i]) < tolerance).any(axis=1).mean() >= fraction
+    return out

@@ -57,7 +57,8 @@ class LegConfig:
     max_points: int = 200
     max_width: float = 0.6
     max_range: float = 15.0
-    threshold: float = 0.5
+    # Chosen on the pooled leave-one-bag-out folds (best F1; docs/perception.md).
+    threshold: float = 0.4
     max_pair_distance: float = 0.8
     keep_single_legs: bool = True
     single_leg_factor: float = 0.8

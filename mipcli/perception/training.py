@@ -72,11 +72,14 @@ def label_candidates(centres: np.ndarray, truth: np.ndarray | None, *, config: L
     return np.where(d <= config.match_radius, 1, np.where(d > config.negative_radius, 0, -1))
 
 
-# Legs of other people and other lasers: the scene scaled by 0.8 and 1.25 (legs 20 % thinner or
-# wider than the annotated ones, same number of readings) and seen at half the angular resolution
-# (half the readings, as from twice the range or a coarser laser). Applied to every segment, legs
-# and others alike, so that a variant tells nothing about the class.
-LEG_SCAN_VARIANTS = ((1.0, 1), (0.8, 1), (1.25, 1), (1.0, 2))
+# Legs of other people and other lasers: the scene scaled by 0.6, 0.8 and 1.25 (legs 40 % or 20 %
+# thinner, or 25 % wider, than the annotated ones, same number of readings) and seen at half the
+# angular resolution (half the readings, as from twice the range or a coarser laser). Applied to
+# every segment, legs and others alike, so that a variant tells nothing about the class. The 0.6
+# copy: the annotated walkers' legs are 0.11-0.19 m wide at the laser's height in positive_1 and
+# positive_7, but bare shins or tight trousers are 0.06-0.09 m (positive_2's walker); without it
+# the forest trained on the other bags scored most such legs below 0.5 (docs/perception.md).
+LEG_SCAN_VARIANTS = ((1.0, 1), (0.8, 1), (1.25, 1), (1.0, 2), (0.6, 1))
 
 
 def scan_variant(scan: LaserScan, scale: float, stride: int) -> LaserScan:

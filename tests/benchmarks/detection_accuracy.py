@@ -6,7 +6,9 @@ docs/perception.md).
 - ``legs``: leave-one-bag-out over the annotated leg_tracker bags (positive_1, positive_2, the
   rear laser's positive_7): the leg forest trained by ``mip detect --train`` on the other two and
   the negatives bag, run with the static background on the held-out bag: precision / recall of
-  individual legs at 0.15 m and false legs per scan, per fold and threshold.
+  individual legs at 0.15 m and false legs per scan, per fold and threshold, as annotated and with
+  the labels corrected (annotations lying on the room dropped, the unannotated people of
+  tests/data/leg_annotation_gaps.csv ignored).
 - ``hog``: OpenCV HOG on the 20 hand-labelled frames of vtest.avi (tests/data/vtest_people.csv):
   precision / recall at IoU 0.5 over all labelled people and over the "reasonable" ones (>= 50 px
   tall, not occluded or truncated; the others are ignore regions), and the median time per frame.
@@ -52,6 +54,25 @@ def _bag_frames(path: Path):
     return out
 
 
+def _label_corrections(held: int, frames):
+    """Per scan of the bag: the boolean mask of annotations lying on the room (dropped, see
+    ``labels_on_structure``) and the ignore boxes of tests/data/leg_annotation_gaps.csv (people the
+    annotations miss)."""
+    import pandas as pd
+
+    from mipcli.perception.evaluation import labels_on_structure
+
+    s0 = frames[0][0]
+    ranges = np.array([np.where(s.valid, s.ranges, np.nan) for s, _ in frames])
+    on_room = [labels_on_structure(ranges, s0.angle_min, s0.angle_increment, t) if t is not None else np.zeros(0, bool)
+               for _, t in frames]
+    gaps = pd.read_csv(REPO / "tests" / "data" / "leg_annotation_gaps.csv", comment="#")
+    gaps = gaps[gaps.bag == held]
+    boxes = [gaps[(gaps.first_scan <= i) & (gaps.last_scan >= i)][["x_min", "y_min", "x_max", "y_max"]].to_numpy(float)
+             for i in range(len(frames))]
+    return on_room, boxes
+
+
 def legs() -> None:
     from mipcli.cli import main as mip
     from mipcli.perception import LegConfig, PersonClassifier, detect_legs
@@ -65,9 +86,12 @@ def legs() -> None:
     positives = {k: bags / f"leg_tracker_positive_{k}_extracted.bag" for k in (1, 2, 7)}
     neg = bags / "leg_tracker_negative_2.bag"
     print("legs: leave one bag out (train on the other positive bags + the negatives bag through mip detect --train);")
-    print("      individual legs matched at 0.15 m on the held-out bag, static background on")
-    print(f"{'held out':<12} {'thr':>4} {'legs':>5} {'TP':>4} {'FP':>5} {'P':>6} {'R':>6} {'FP/scan':>8}   after the first 10 scans: P, R, FP/scan")
+    print("      individual legs matched at 0.15 m on the held-out bag, static background on.")
+    print("      'as annotated': every detection that is no annotated leg is false; 'corrected': annotations on the")
+    print("      room dropped, detections in the boxes of tests/data/leg_annotation_gaps.csv ignored")
+    print(f"{'held out':<12} {'thr':>4} {'legs':>5} {'TP':>4} {'FP':>5} {'P':>6} {'R':>6} {'FP/scan':>8}   corrected: legs TP FP P R FP/scan")
     pooled: dict[float, MatchCounts] = {}
+    pooled_fixed: dict[float, MatchCounts] = {}
     scans = 0
     with tempfile.TemporaryDirectory() as tmp:
         for held, path in positives.items():
@@ -75,24 +99,28 @@ def legs() -> None:
             train = [a for k, p in positives.items() if k != held for a in ("--train", str(p))]
             mip(["detect", *train, "--negatives", str(neg), "--sensor", "laser", "-o", str(model), "--quiet"])
             clf, frames = PersonClassifier.load(model), _bag_frames(path)
+            on_room, boxes = _label_corrections(held, frames)
             scans += len(frames)
-            for thr in (0.4, 0.5, 0.6, 0.7):
+            for thr in (0.3, 0.4, 0.5, 0.6, 0.7):
                 cfg = LegConfig(threshold=thr)
-                background, c, late = StaticBackground(cfg), MatchCounts(), MatchCounts()
+                background, c, fixed = StaticBackground(cfg), MatchCounts(), MatchCounts()
                 for i, (scan, truth) in enumerate(frames):
-                    found = detect_legs(scan, clf, config=cfg, background=background)
-                    m = match_points(found.centres, truth, radius=0.15)
-                    c += m
-                    if i >= 10:  # the static background needs a few scans: its warm-up apart
-                        late += m
+                    found = detect_legs(scan, clf, config=cfg, background=background).centres
+                    c += match_points(found, truth, radius=0.15)
+                    kept = None if truth is None else truth[~on_room[i]]
+                    fixed += match_points(found, kept, radius=0.15, ignore=boxes[i])
                 pooled.setdefault(thr, MatchCounts())
+                pooled_fixed.setdefault(thr, MatchCounts())
                 pooled[thr] += c
+                pooled_fixed[thr] += fixed
                 print(f"positive_{held:<3} {thr:4.1f} {c.tp + c.fn:5d} {c.tp:4d} {c.fp:5d} {c.precision:6.3f} {c.recall:6.3f} {c.fp / len(frames):8.2f}"
-                      f"   {late.precision:.3f} {late.recall:.3f} {late.fp / (len(frames) - 10):.2f}")
-    print("pooled over the held-out folds (where the threshold is chosen):")
+                      f"   {fixed.tp + fixed.fn:4d} {fixed.tp:4d} {fixed.fp:4d} {fixed.precision:.3f} {fixed.recall:.3f} {fixed.fp / len(frames):.2f}")
+    print("pooled over the held-out folds (the threshold is chosen on 'as annotated'):")
     for thr, c in pooled.items():
         f1 = 2 * c.precision * c.recall / (c.precision + c.recall)
-        print(f"  threshold {thr:.1f}: P {c.precision:.3f} R {c.recall:.3f} F1 {f1:.3f} false legs / scan {c.fp / scans:.2f}")
+        g = pooled_fixed[thr]
+        print(f"  threshold {thr:.1f}: P {c.precision:.3f} R {c.recall:.3f} F1 {f1:.3f} false legs / scan {c.fp / scans:.2f}"
+              f"   corrected: P {g.precision:.3f} R {g.recall:.3f} false legs / scan {g.fp / scans:.2f}")
 
 
 def hog() -> None:
