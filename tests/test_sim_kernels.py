@@ -99,3 +99,24 @@ def test_fork_of_a_compiled_crowd_is_independent():
     a.step(None)
     g.step(None)
     assert np.array_equal(a.pos, g.pos) and np.array_equal(a.vel, g.vel)
+
+
+def test_without_numba_the_numpy_functions_give_the_same_crowd(monkeypatch):
+    """With numba absent (simulated) every term comes from the numpy reference functions (k-d tree
+    pairs, vectorised wall distances): 10 s of NC-UT with a driving robot agree with the kernel."""
+    from mipcli.sim import crowd, social_force
+
+    a, b = _pair("NC-UT", seed=5)
+    robot = RobotObstacle(xy=np.array([15.0, 1.5]), velocity=np.array([-0.6, 0.0]), radius=0.39)
+    for _ in range(200):
+        a.step(robot)
+        a.update_perception(robot)
+    monkeypatch.setattr(crowd, "HAVE_NUMBA", False)
+    monkeypatch.setattr(social_force, "HAVE_NUMBA", False)
+    b.compiled = True  # asks for the kernel, which is not there
+    for _ in range(200):
+        b.step(robot)
+        b.update_perception(robot)
+    assert np.array_equal(a.ids, b.ids) and a.aware.any()
+    np.testing.assert_allclose(a.pos, b.pos, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.vel, b.vel, rtol=0, atol=1e-9)
