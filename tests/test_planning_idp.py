@@ -142,7 +142,7 @@ def test_restricted_solve_matches_full_solve(seed):
                      rng.uniform([-10, 10], [30, 20], (4, 2))])
     crowd = _crowd(pos, rng.normal(0, 0.7, (16, 2)), aware=rng.random(16) < 0.8)
     nid = _nid(crowd, m=12, seed=seed)
-    cfg = IDPConfig(precision="float64")
+    cfg = IDPConfig(precision="float64", tid_solver="full")
     model = idp.build_peer_model(nid=nid, config=cfg)
     assert len(model.groups) >= 3
     costs = _costs(nid, _fan(10, speed=1.2), crowd.aware, cfg)
@@ -437,3 +437,105 @@ def test_ibr_converges_at_30_pedestrians():
         ess.append(idp.effective_sample_size(model.pid_logw))
     assert converged >= 0.95 * total
     assert np.median(np.concatenate(ess)) > 8.0  # the weights do not collapse onto a few samples
+
+
+# --- active-set TID ------------------------------------------------------------------------------
+def _shifted(costs):
+    # A constant per pedestrian does not change a best response; taking it out keeps float64's
+    # precision where the capped robot term is c_robot e^30 for every sample (the active solver
+    # does the same).
+    return costs - costs.min(axis=2, keepdims=True)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_active_tid_equals_full_tid_within_tolerance(seed):
+    # 12 people within 8 m x 6 m (one group), a fan of 8 candidates: the active-set TID (from the
+    # PID, only the people the robot moves) and the full TID (every member from the NID) reach
+    # the same fixed point: to 1e-6 in total variation at a tight tolerance, to a few times the
+    # tolerance at the default one, and the IDP (exact W1) within 1e-3 m.
+    crowd = _random_scene(seed, n=12, extent=(4.0, 3.0))
+    nid = _nid(crowd, m=16, seed=seed)
+    for tol, tv_bound in ((1e-7, 1e-6), (1e-3, 1e-2)):
+        cfg = IDPConfig(precision="float64", tolerance=tol, active_tolerance=tol, max_rounds=2000, epsilon=0.0,
+                        wasserstein="exact")
+        model = idp.build_peer_model(nid=nid, config=cfg)
+        assert len(model.groups) == 1
+        costs = _shifted(_costs(nid, _fan(8), crowd.aware, cfg))
+        active = idp.solve_tid(model, robot=costs)
+        full = idp.solve_tid(model, robot=costs, restricted=False)
+        assert active.converged.all() and full.converged.all()
+        assert max(_max_tv(active.logw[k], full.logw[k]) for k in range(8)) < tv_bound
+        w_a = idp.idp_values(idp.wasserstein(model, active, only_max=False)[0])
+        w_f = idp.idp_values(idp.wasserstein(model, full, only_max=False)[0])
+        np.testing.assert_allclose(w_a, w_f, atol=1e-3)
+        # everyone outside the active set holds the PID weights exactly
+        for k in range(8):
+            out = ~active.touched[k]
+            np.testing.assert_array_equal(active.logw[k][out], model.pid_logw[out])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_active_tid_is_a_fixed_point(seed):
+    # A full solve of the whole group started from the active-set solution moves nothing: one
+    # round, every member's change below the tolerance (the people left at their PID included).
+    crowd = _random_scene(seed, n=12, extent=(4.0, 3.0))
+    nid = _nid(crowd, m=16, seed=seed)
+    cfg = IDPConfig(precision="float64", tolerance=1e-6, active_tolerance=1e-6, max_rounds=2000, epsilon=0.0)
+    model = idp.build_peer_model(nid=nid, config=cfg)
+    system = model.groups[0]
+    costs = _shifted(_costs(nid, _fan(6), crowd.aware, cfg))
+    active = idp.solve_tid(model, robot=costs)
+    assert active.converged.all() and (active.rounds > 1).all()
+    unary = cfg.c_obs * model.obstacle[system.members][None] + costs[:, system.members]
+    again = idp.solve_group(system, unary, cfg, init=active.logw[:, system.members])
+    assert (again.rounds == 1).all() and again.converged.all()
+    assert _max_tv(again.logw, active.logw[:, system.members]) < 10 * cfg.tolerance
+
+
+def test_active_set_is_local_in_a_crowd():
+    # 30 walkers in 14 m x 10 m, one interaction group: a candidate's active set holds the people
+    # its robot term reaches and fewer than the whole group, and a looser active_tolerance keeps
+    # fewer (never more) people active.
+    rng = np.random.default_rng(4)
+    crowd = _crowd(rng.uniform([-1, -5], [13, 5], (30, 2)), np.stack([rng.choice([-1.1, 1.1], 30),
+                                                                     rng.normal(0, 0.1, 30)], 1), aware=[True] * 30)
+    nid = _nid(crowd, m=16, seed=4)
+    sizes = []
+    for tol in (1e-3, 1e-2):
+        cfg = IDPConfig(active_tolerance=tol)
+        model = idp.build_peer_model(nid=nid, config=cfg)
+        big = max(model.groups, key=lambda g: g.members.size)
+        assert big.members.size >= 20
+        costs = _costs(nid, _fan(10), crowd.aware, cfg)
+        tid = idp.solve_tid(model, robot=costs)
+        moved = _shifted(costs).any(axis=2)
+        assert (tid.touched | ~moved).all()  # everyone the robot term moves is active
+        sizes.append(tid.touched.sum(axis=1))
+        assert tid.converged.all()
+    assert (sizes[0] < 30).all() and np.median(sizes[0]) < 20
+    assert (sizes[1] <= sizes[0]).all()
+
+
+def test_pair_storage_field_and_row_prefilter():
+    # The rows the pairwise kernel skips by the mean/spread bound are zero in the numpy form too,
+    # and the PID field (each pair stored once, row and column sums) equals the dense sum.
+    crowd = _random_scene(9, n=10, extent=(6.0, 4.0))
+    nid = _nid(crowd, m=12)
+    cfg = IDPConfig(d_cut=1.0, precision="float64")
+    pairs = idp.candidate_pairs(nid, cfg.d_cut)
+    fast = idp.pairwise_psi(nid=nid, pairs=pairs, config=cfg)
+    slow = idp.pairwise_psi(nid=nid, pairs=pairs, config=cfg, use_numba=False)
+    np.testing.assert_allclose(fast, slow, rtol=1e-5, atol=1e-12)
+    assert (fast.max(axis=2) == 0).any()  # some rows are cut off entirely
+    model = idp.build_peer_model(nid=nid, config=cfg)
+    rng = np.random.default_rng(0)
+    logw = rng.normal(0, 0.5, (nid.n, nid.m))
+    dense = np.zeros((nid.n, nid.n, nid.m, nid.m))
+    for p, (i, j) in enumerate(model.pairs):
+        dense[i, j], dense[j, i] = model.psi[p], model.psi[p].T
+    for g in model.groups:
+        mem = g.members
+        got = idp.pid_field(g, logw[mem])
+        want = np.stack([sum(dense[i, j] @ np.exp(logw[j]) for j in mem if j != i) / nid.m for i in mem]) \
+            if mem.size > 1 else np.zeros((1, nid.m))
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)

@@ -101,7 +101,12 @@ class IDPConfig:
     weights from its NID prior as the best response to the others' current weights, with
     ``damping`` (1 = none); a group stops when the largest total-variation change of a member's
     weights in a round is below ``tolerance``, when its J_c at the start is <= ``epsilon`` per
-    linked pedestrian pair, or after ``max_rounds`` rounds. ``wasserstein`` is ``"argmax"`` (the
+    linked pedestrian pair, or after ``max_rounds`` rounds. ``tid_solver``: ``"active"`` starts each
+    candidate's TID from the PID and re-solves only the pedestrians whose weights the robot moves
+    (an active set grown from the robot-touched ones until the change a neighbour would see is
+    below ``active_tolerance`` in total variation; equal to ``tolerance``, it is the same fixed
+    point up to the tolerance, docs/method.md); ``"full"``
+    re-solves every member of a touched group from the NID. ``wasserstein`` is ``"argmax"`` (the
     paper's deterministic form), ``"exact"`` (discrete W1 by optimal transport) or ``"mean"``
     (mean over the horizon of the distance between the TID's and the PID's expected positions:
     W1's lower bound, by Jensen's inequality). ``aggregate``: a candidate's IDP is ``"max"`` over
@@ -129,6 +134,8 @@ class IDPConfig:
     tolerance: float = 1e-3
     damping: float = 1.0
     max_rounds: int = 20
+    tid_solver: Literal["active", "full"] = "active"
+    active_tolerance: float = 1e-3
     wasserstein: WassersteinMode = "argmax"
     aggregate: IDPAggregate = "max"
     tie_tolerance: float = 1e-9

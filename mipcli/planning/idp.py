@@ -93,13 +93,16 @@ def _pair_kernel_numpy(a: np.ndarray, b: np.ndarray, log_discount: np.ndarray, b
 if _numba is not None:
 
     @_numba.njit(cache=True, fastmath=True)
-    def _pair_kernel_numba(tx, ty, pi, pj, log_discount, bcoef, scale, d_cut):  # pragma: no cover - compiled
+    def _pair_kernel_numba(tx, ty, mx, my, spread, pi, pj, log_discount, bcoef, scale, d_cut, out
+                           ):  # pragma: no cover - compiled
         # tx, ty (n, T, m): the innermost loop runs over the other pedestrian's samples, contiguous.
-        # Returns psi = scale * exp(max_k [log_discount_k - b d_k]), 0 where min_k d_k > d_cut.
+        # Writes psi = scale * exp(max_k [log_discount_k - b d_k]) into out (P, m, m), 0 where
+        # min_k d_k > d_cut. A row y is zero without the m x T loop when the bound
+        # |tau_iy(t_k) - mu_j(t_k)| - spread_j(t_k) exceeds d_cut at every step (mx, my, spread
+        # (n, T): j's mean and spread).
         npair = pi.size
         T = tx.shape[1]
         m = tx.shape[2]
-        psi = np.empty((npair, m, m))
         best = np.empty(m, dtype=tx.dtype)
         low = np.empty(m, dtype=tx.dtype)
         cut2 = d_cut * d_cut
@@ -107,6 +110,17 @@ if _numba is not None:
             i = pi[p]
             j = pj[p]
             for y in range(m):
+                near = False
+                for k in range(T):
+                    dx = tx[i, k, y] - mx[j, k]
+                    dy = ty[i, k, y] - my[j, k]
+                    if np.sqrt(dx * dx + dy * dy) - spread[j, k] <= d_cut:
+                        near = True
+                        break
+                if not near:
+                    for z in range(m):
+                        out[p, y, z] = 0.0
+                    continue
                 for z in range(m):
                     best[z] = -1e30
                     low[z] = 1e30
@@ -123,8 +137,7 @@ if _numba is not None:
                         best[z] = max(best[z], lk - bcoef * np.sqrt(d2))
                         low[z] = min(low[z], d2)
                 for z in range(m):
-                    psi[p, y, z] = scale * np.exp(np.float64(best[z])) if low[z] <= cut2 else 0.0
-        return psi
+                    out[p, y, z] = scale * np.exp(np.float64(best[z])) if low[z] <= cut2 else 0.0
 
     @_numba.njit(cache=True, fastmath=True)
     def _hits_kernel_numba(sx, sy, rx, ry, kk, ii, threshold):  # pragma: no cover - compiled
@@ -169,59 +182,98 @@ if _numba is not None:
                     out[p, y] = scale * np.exp(min(best + b * threshold, MAX_EXPONENT))
         return out
 
-    @_numba.njit(cache=True, fastmath=False)
-    def _gs_kernel(up_ptr, up_cols, up_mats, lo_ptr, lo_cols, lo_mats, unary, init, max_rounds, threshold,
-                   tolerance, damping, floor):  # pragma: no cover - compiled
-        # The best-response rounds of solve_group (its docstring), one batch entry at a time.
+    # Reassociation (vectorised dot products) without the no-NaN / no-inf assumptions: the
+    # solvers start their maxima at -inf.
+    _GS_MATH = {"reassoc", "contract", "arcp", "nsz"}
+
+    @_numba.njit(cache=True, fastmath=_GS_MATH)
+    def _pair_terms(a, adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, w, use, part, low):  # pragma: no cover
+        # part[y] = sum over a's pairs where a is first of sum_z psi[y, z] w_other[z] (J_c counts
+        # these), low[y] the same over the pairs where a is second (psi's rows are the other's
+        # samples); only neighbours with use[other] are summed. Returns whether any was.
+        m = part.size
+        for y in range(m):
+            part[y] = 0.0
+            low[y] = 0.0
+        found = False
+        for e in range(adj_ptr[a], adj_ptr[a + 1]):
+            o = adj_other[e]
+            if not use[o]:
+                continue
+            found = True
+            P = psi[adj_pair[e]]
+            nz = rows_nz[adj_pair[e]]
+            wo = w[o]
+            if adj_first[e]:
+                for y in range(m):
+                    if nz[y]:
+                        acc = 0.0
+                        for z in range(m):
+                            acc += P[y, z] * wo[z]
+                        part[y] += acc
+            else:
+                for y in range(m):
+                    c = wo[y]
+                    if nz[y] and c != 0.0:
+                        for z in range(m):
+                            low[z] += c * P[y, z]
+        return found
+
+    @_numba.njit(cache=True, fastmath=_GS_MATH)
+    def _best_response(new, logw_a, gam, damping, floor, out_w):  # pragma: no cover - compiled
+        # new = (1 - alpha) log w - alpha gamma, normalised to mean weight 1 (out_w, and new in
+        # log space); returns 0.5 sum |out_w - previous w| / m is left to the caller.
+        m = gam.size
+        top = -np.inf
+        for y in range(m):
+            new[y] = (1.0 - damping) * logw_a[y] - damping * gam[y]
+            top = max(top, new[y])
+        total = 0.0
+        for y in range(m):
+            out_w[y] = np.exp(max(new[y] - top, floor))
+            total += out_w[y]
+        mean = total / m
+        shift = top + np.log(mean)
+        for y in range(m):
+            out_w[y] /= mean
+            new[y] -= shift
+
+    @_numba.njit(cache=True, fastmath=_GS_MATH)
+    def _gs_kernel(adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, unary, init, max_rounds, threshold, tolerance,
+                   damping, floor):  # pragma: no cover - compiled
+        # The best-response rounds of solve_group (its docstring), one batch entry at a time, on
+        # the group's pair costs psi (each pair stored once; a member's row and column sums).
         B, s, m = unary.shape
+        inv_m = 1.0 / m
         logw = init.copy()
         rounds = np.zeros(B, dtype=np.int64)
         converged = np.zeros(B, dtype=np.bool_)
-        w = np.empty(s * m)
+        w = np.empty((s, m))
+        use = np.ones(s, dtype=np.bool_)
         gam = np.empty(m)
         part = np.empty(m)
+        low = np.empty(m)
         new = np.empty(m)
+        e = np.empty(m)
         for b in range(B):
             for a in range(s):
                 for y in range(m):
-                    w[a * m + y] = np.exp(max(logw[b, a, y], floor))
+                    w[a, y] = np.exp(max(logw[b, a, y], floor))
             for rnd in range(max_rounds):
                 jc = 0.0
                 change = 0.0
                 for a in range(s):
-                    base = a * m
+                    _pair_terms(a, adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, w, use, part, low)
                     for y in range(m):
-                        gam[y] = unary[b, a, y]
-                        jc += w[base + y] * unary[b, a, y]
-                        part[y] = 0.0
-                    for r in range(up_ptr[a], up_ptr[a + 1]):
-                        wv = w[up_cols[r]]
-                        if wv != 0.0:
-                            for y in range(m):
-                                part[y] += wv * up_mats[r, y]
-                    for y in range(m):
-                        jc += 2.0 * w[base + y] * part[y]
-                        gam[y] += part[y]
-                    for r in range(lo_ptr[a], lo_ptr[a + 1]):
-                        wv = w[lo_cols[r]]
-                        if wv != 0.0:
-                            for y in range(m):
-                                gam[y] += wv * lo_mats[r, y]
-                    top = -np.inf
-                    for y in range(m):
-                        new[y] = (1.0 - damping) * logw[b, a, y] - damping * gam[y]
-                        top = max(top, new[y])
-                    total = 0.0
-                    for y in range(m):
-                        total += np.exp(max(new[y] - top, floor))
-                    mean = total / m
-                    shift = top + np.log(mean)
+                        u = unary[b, a, y]
+                        jc += w[a, y] * (u + 2.0 * inv_m * part[y])
+                        gam[y] = u + inv_m * (part[y] + low[y])
+                    _best_response(new, logw[b, a], gam, damping, floor, e)
                     tv = 0.0
                     for y in range(m):
-                        e = np.exp(max(new[y] - top, floor)) / mean
-                        tv += abs(e - w[base + y])
-                        w[base + y] = e
-                        logw[b, a, y] = new[y] - shift
+                        tv += abs(e[y] - w[a, y])
+                        w[a, y] = e[y]
+                        logw[b, a, y] = new[y]
                     change = max(change, 0.5 * tv / m)
                 if rnd == 0 and jc / m <= threshold:
                     # J_c of the starting state is already below Algorithm 1's threshold: keep it.
@@ -234,22 +286,195 @@ if _numba is not None:
                     break
         return logw, rounds, converged
 
+    @_numba.njit(cache=True, fastmath=_GS_MATH)
+    def _field_kernel(adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, w):  # pragma: no cover - compiled
+        # (s, m) (1/m) sum_j Psi_ij w_j of every member against the weights w (s, m).
+        s, m = w.shape
+        out = np.empty((s, m))
+        use = np.ones(s, dtype=np.bool_)
+        part = np.empty(m)
+        low = np.empty(m)
+        for a in range(s):
+            _pair_terms(a, adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, w, use, part, low)
+            for y in range(m):
+                out[a, y] = (part[y] + low[y]) / m
+        return out
 
-def pairwise_psi(*, nid: NIDSamples, pairs: np.ndarray, config: IDPConfig, use_numba: bool | None = None) -> np.ndarray:
+    @_numba.njit(cache=True, fastmath=_GS_MATH)
+    def _select(a, active, live, act, adj_ptr, adj_pair, adj_other, pair_max, dnorm, delta_max, sel
+                ):  # pragma: no cover - compiled
+        # The live batch entries where member a is active (active=True), or inactive and possibly
+        # moved: the bound sum_o max(Psi_ao) dnorm_o over its active neighbours reaches delta_max.
+        nsel = 0
+        for b in range(live.size):
+            if not live[b] or act[b, a] != active:
+                continue
+            if not active:
+                bound = 0.0
+                for e in range(adj_ptr[a], adj_ptr[a + 1]):
+                    if act[b, adj_other[e]]:
+                        bound += pair_max[adj_pair[e]] * dnorm[b, adj_other[e]]
+                if bound < delta_max:
+                    continue
+            sel[nsel] = b
+            nsel += 1
+        return nsel
+
+    @_numba.njit(cache=True, fastmath=_GS_MATH)
+    def _delta_terms(a, active, live, adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, pair_max, dnorm,
+                     delta_max, dw, act, sel, part, low, has, zero):  # pragma: no cover - compiled
+        # For the batch entries _select picks (sel[:nsel], nsel returned): part[b], low[b] as in
+        # _pair_terms over the neighbours o with act[b, o], weighted by the changes dw[b, o] (in
+        # psi's precision: ``zero`` is its 0). Each pair's psi is read once for the whole batch.
+        nsel = _select(a, active, live, act, adj_ptr, adj_pair, adj_other, pair_max, dnorm, delta_max, sel)
+        if nsel == 0:
+            return 0
+        m = part.shape[1]
+        for q in range(nsel):
+            b = sel[q]
+            has[b] = False
+            for y in range(m):
+                part[b, y] = zero
+                low[b, y] = zero
+        for e in range(adj_ptr[a], adj_ptr[a + 1]):
+            o = adj_other[e]
+            P = psi[adj_pair[e]]
+            nz = rows_nz[adj_pair[e]]
+            first = adj_first[e]
+            for q in range(nsel):
+                b = sel[q]
+                if not act[b, o]:
+                    continue
+                has[b] = True
+                wo = dw[b, o]
+                if first:
+                    for y in range(m):
+                        if nz[y]:
+                            acc = zero
+                            for z in range(m):
+                                acc += P[y, z] * wo[z]
+                            part[b, y] += acc
+                else:
+                    for y in range(m):
+                        c = wo[y]
+                        if nz[y] and c != zero:
+                            for z in range(m):
+                                low[b, z] += c * P[y, z]
+        return nsel
+
+    @_numba.njit(cache=True, fastmath=_GS_MATH)
+    def _active_kernel(adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, pair_max, field, base, robot, logw0,
+                       br0, max_rounds, tolerance, grow_tolerance, damping, floor, dw, part, low
+                       ):  # pragma: no cover - compiled
+        # The active-set TID of solve_group_active (its docstring) for B candidates in lockstep
+        # (each one's rounds are its own; the batch shares the reads of psi). Members outside a
+        # candidate's active set hold their PID weights w0; the PID field is precomputed, so a
+        # member's cost is field + (1/m) sum over its active neighbours of Psi (w - w0).
+        B, s, m = robot.shape
+        inv_m = 1.0 / m
+        w0 = np.empty((s, m))
+        for a in range(s):
+            for y in range(m):
+                w0[a, y] = np.exp(max(logw0[a, y], floor))
+        # dw (B, s, m), part, low (B, m): zeroed buffers in psi's precision.
+        zero = dw[0, 0, 0]
+        logw = np.empty((B, s, m))
+        act = np.zeros((B, s), dtype=np.bool_)
+        live = np.zeros(B, dtype=np.bool_)
+        rounds = np.zeros(B, dtype=np.int64)
+        converged = np.zeros(B, dtype=np.bool_)
+        change = np.zeros(B)
+        grew = np.zeros(B, dtype=np.bool_)
+        has = np.zeros(B, dtype=np.bool_)
+        sel = np.empty(B, dtype=np.int64)
+        dnorm = np.zeros((B, s))  # mean_z |w_oz - w0_oz| of each active member
+        # A member's cost moves by at most delta = sum_o max(Psi_ko) dnorm_o, and its best
+        # response by at most TV (e^(2 delta) - 1) / 2: below grow_tolerance it cannot join.
+        delta_max = 0.5 * np.log1p(2.0 * grow_tolerance)
+        gam, new, e = np.empty(m), np.empty(m), np.empty(m)
+        for b in range(B):
+            for a in range(s):
+                for y in range(m):
+                    logw[b, a, y] = logw0[a, y]
+                    if robot[b, a, y] != 0.0:
+                        act[b, a] = True
+                live[b] = live[b] or act[b, a]
+            converged[b] = not live[b]
+        for rnd in range(max_rounds):
+            nlive = 0
+            for b in range(B):
+                change[b] = 0.0
+                grew[b] = False
+                if live[b]:
+                    nlive += 1
+            if nlive == 0:
+                break
+            for a in range(s):
+                nsel = _delta_terms(a, True, live, adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, pair_max,
+                                    dnorm, delta_max, dw, act, sel, part, low, has, zero)
+                for q in range(nsel):
+                    b = sel[q]
+                    for y in range(m):
+                        gam[y] = field[a, y] + base[a, y] + robot[b, a, y] + inv_m * (part[b, y] + low[b, y])
+                    _best_response(new, logw[b, a], gam, damping, floor, e)
+                    tv = 0.0
+                    l1 = 0.0
+                    for y in range(m):
+                        tv += abs(e[y] - np.exp(max(logw[b, a, y], floor)))
+                        dw[b, a, y] = e[y] - w0[a, y]
+                        l1 += abs(e[y] - w0[a, y])
+                        logw[b, a, y] = new[y]
+                    dnorm[b, a] = l1 / m
+                    change[b] = max(change[b], 0.5 * tv / m)
+            # Grow each set by every other member whose best response the change moves by
+            # grow_tolerance or more (each round: the set grows a ring while it converges).
+            for k in range(s):
+                nsel = _delta_terms(k, False, live, adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, pair_max,
+                                    dnorm, delta_max, dw, act, sel, part, low, has, zero)
+                for q in range(nsel):
+                    b = sel[q]
+                    if not has[b]:
+                        continue
+                    for y in range(m):
+                        gam[y] = field[k, y] + base[k, y] + inv_m * (part[b, y] + low[b, y])
+                    _best_response(new, logw[b, k], gam, 1.0, floor, e)
+                    tv = 0.0
+                    for y in range(m):
+                        tv += abs(e[y] - br0[k, y])
+                    if 0.5 * tv / m >= grow_tolerance:
+                        act[b, k] = True
+                        grew[b] = True
+            for b in range(B):
+                if live[b]:
+                    rounds[b] = rnd + 1
+                    if change[b] < tolerance and not grew[b]:
+                        converged[b] = True
+                        live[b] = False
+        return logw, act, rounds, converged
+
+
+def pairwise_psi(*, nid: NIDSamples, pairs: np.ndarray, config: IDPConfig, use_numba: bool | None = None,
+                 dtype=np.float64) -> np.ndarray:
     """(P, m, m) psi_ped(tau_{i,y}, tau_{j,z}) for the pedestrian pairs ``pairs`` (P, 2), cut off
-    to 0 where min_k |tau_iy(t_k) - tau_jz(t_k)| > d_cut; see the module docstring."""
+    to 0 where min_k |tau_iy(t_k) - tau_jz(t_k)| > d_cut, as ``dtype``; see the module docstring."""
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     m, T = nid.m, nid.times.size
     if pairs.shape[0] == 0:
-        return np.empty((0, m, m))
+        return np.empty((0, m, m), dtype=dtype)
     log_discount = np.arange(T) * np.log(config.gamma)
     use_numba = config.use_numba if use_numba is None else use_numba
     if use_numba and _numba is not None:
         # float32 coordinates: twice the SIMD width; psi's relative error stays below 1e-6.
         tx, ty = nid.time_major_xy(np.float32)
-        return _pair_kernel_numba(tx, ty, pairs[:, 0].copy(), pairs[:, 1].copy(), log_discount.astype(np.float32),
-                                  np.float32(config.b), config.c_ped * np.exp(config.b * config.th_peer),
-                                  np.float32(config.d_cut))
+        mean = nid.mean.astype(np.float32)
+        # The spread widened by 1 mm against float32's rounding (the row test must stay a bound).
+        spread = (nid.spread + 1e-3).astype(np.float32)
+        out = np.empty((pairs.shape[0], m, m), dtype=dtype)
+        _pair_kernel_numba(tx, ty, np.ascontiguousarray(mean[..., 0]), np.ascontiguousarray(mean[..., 1]), spread,
+                           pairs[:, 0].copy(), pairs[:, 1].copy(), log_discount.astype(np.float32),
+                           np.float32(config.b), config.c_ped * np.exp(config.b * config.th_peer),
+                           np.float32(min(config.d_cut, 1e30)), out)
+        return out
     else:
         chunk = max(1, int(4e6 // (m * m * T)))
         expo = np.empty((pairs.shape[0], m, m))
@@ -260,7 +485,7 @@ def pairwise_psi(*, nid: NIDSamples, pairs: np.ndarray, config: IDPConfig, use_n
                                                     log_discount, config.b)
     psi = config.c_ped * np.exp(expo + config.b * config.th_peer)
     psi[dmin > config.d_cut] = 0.0
-    return psi
+    return psi.astype(dtype, copy=False)
 
 
 def candidate_pairs(nid: NIDSamples, d_cut: float) -> np.ndarray:
@@ -370,38 +595,56 @@ def sample_distances(nid: NIDSamples) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 @dataclass(kw_only=True)
 class GroupSystem:
-    """One interaction group: ``members`` (s,) pedestrian indices in order and, for each local
-    pedestrian a, the flat columns (into the group's (s*m,) weight vector) of its upper (j > i) and
-    lower (j < i) neighbours' samples that can meet one of its own, with the matching rows of the
-    stacked cost matrices Psi_ij^T / m (rows whose psi is all zero are dropped: they add nothing)."""
+    """One interaction group: ``members`` (s,) pedestrian indices in order, the model's pair costs
+    ``psi`` (P, m, m) (shared, each pair stored once, rows the first pedestrian's samples) and each
+    member's neighbours as CSR lists: ``adj_ptr`` (s+1,), and per entry ``adj_pair`` (the row of
+    psi), ``adj_other`` (the neighbour's local index) and ``adj_first`` (whether the member is the
+    pair's first, i.e. psi's rows are its samples). ``ordered_links`` counts each linked pair twice.
+    The row lists of the matrix-product solver (:meth:`row_lists`: for each member the flat
+    columns of its later / earlier neighbours' samples and the matching rows of Psi^T / m, all-zero
+    rows dropped) are built on first use."""
 
     members: np.ndarray
-    upper_cols: list[np.ndarray]
-    lower_cols: list[np.ndarray]
-    upper_psi: list[np.ndarray]
-    lower_psi: list[np.ndarray]
+    psi: np.ndarray
+    rows_nz: np.ndarray
+    pair_max: np.ndarray
+    adj_ptr: np.ndarray
+    adj_pair: np.ndarray
+    adj_other: np.ndarray
+    adj_first: np.ndarray
     ordered_links: int
 
-    _flat: tuple | None = None
+    _rows: tuple | None = None
 
-    def flat(self) -> tuple:
-        """The neighbour lists as CSR-like arrays (pointers, columns, rows) for the compiled solver."""
-        if self._flat is None:
-            out = []
-            for cols, mats in ((self.upper_cols, self.upper_psi), (self.lower_cols, self.lower_psi)):
-                ptr = np.zeros(len(cols) + 1, dtype=np.int64)
-                ptr[1:] = np.cumsum([c.size for c in cols])
-                m = mats[0].shape[1] if mats else 0
-                out += [ptr, np.concatenate(cols).astype(np.int64) if cols else np.zeros(0, np.int64),
-                        np.ascontiguousarray(np.vstack(mats)) if mats else np.zeros((0, m))]
-            self._flat = tuple(out)
-        return self._flat
+    @property
+    def m(self) -> int:
+        return int(self.psi.shape[-1])
 
-    def astype(self, dtype) -> "GroupSystem":
-        return GroupSystem(members=self.members, upper_cols=self.upper_cols, lower_cols=self.lower_cols,
-                           upper_psi=[p.astype(dtype) for p in self.upper_psi],
-                           lower_psi=[p.astype(dtype) for p in self.lower_psi],
-                           ordered_links=self.ordered_links)
+    def kernel_args(self) -> tuple:
+        return self.adj_ptr, self.adj_pair, self.adj_other, self.adj_first, self.psi, self.rows_nz
+
+    def row_lists(self) -> tuple:
+        """(upper_cols, lower_cols, upper_psi, lower_psi) of the class docstring."""
+        if self._rows is None:
+            m = self.m
+            out = {"upper": ([], []), "lower": ([], [])}
+            for a in range(self.members.size):
+                sl = slice(self.adj_ptr[a], self.adj_ptr[a + 1])
+                for side, first in (("upper", True), ("lower", False)):
+                    sel = np.flatnonzero(self.adj_first[sl] == first) + self.adj_ptr[a]
+                    if sel.size == 0:
+                        out[side][0].append(np.empty(0, dtype=np.int64))
+                        out[side][1].append(np.zeros((0, m)))
+                        continue
+                    # gamma_i(y) = sum_z Psi_ij[y, z] w_jz / m: for i the rows of Psi_ij^T are j's samples.
+                    mats = [self.psi[p].T if first else self.psi[p] for p in self.adj_pair[sel]]
+                    cols = np.concatenate([o * m + np.arange(m) for o in self.adj_other[sel]])
+                    mat = np.vstack(mats).astype(float) / m
+                    keep = mat.max(axis=1) > 0.0
+                    out[side][0].append(cols[keep])
+                    out[side][1].append(np.ascontiguousarray(mat[keep]))
+            self._rows = (out["upper"][0], out["lower"][0], out["upper"][1], out["lower"][1])
+        return self._rows
 
 
 def _connected_groups(n: int, links: np.ndarray) -> np.ndarray:
@@ -421,43 +664,40 @@ def _connected_groups(n: int, links: np.ndarray) -> np.ndarray:
 
 
 def build_groups(n: int, pairs: np.ndarray, psi: np.ndarray, m: int) -> tuple[np.ndarray, list[GroupSystem]]:
-    """Group labels (n,) and the per-group systems from the linked pairs (psi not all zero)."""
-    linked = psi.reshape(psi.shape[0], -1).max(axis=1) > 0.0 if psi.size else np.zeros(0, dtype=bool)
-    links = pairs[linked]
-    lpsi = psi[linked]
+    """Group labels (n,) and the per-group systems from the linked pairs (psi not all zero);
+    the systems share ``psi``."""
+    P = psi.shape[0]
+    row_max = psi.max(axis=2).astype(float) if P else np.zeros((0, m))
+    rows_nz = row_max > 0.0
+    pair_max = row_max.max(axis=1) if P else np.zeros(0)
+    linked = np.flatnonzero(pair_max > 0.0)
+    links = pairs[linked].reshape(-1, 2)
     labels = _connected_groups(n, links)
+    if n == 0:
+        return labels, []
+    G = int(labels.max()) + 1
+    counts = np.bincount(labels, minlength=G)
+    order = np.lexsort((np.arange(n), labels))  # by group, then index
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    local = np.empty(n, dtype=np.int64)
+    local[order] = np.arange(n) - np.repeat(starts, counts)
+    owner = np.concatenate([links[:, 0], links[:, 1]])
+    other = np.concatenate([links[:, 1], links[:, 0]])
+    rows = np.concatenate([linked, linked]).astype(np.int64)
+    first = np.concatenate([np.ones(links.shape[0], bool), np.zeros(links.shape[0], bool)])
+    eo = np.lexsort((other, owner, labels[owner])) if owner.size else np.zeros(0, dtype=np.int64)
+    owner, other, rows, first = owner[eo], other[eo], rows[eo], first[eo]
+    per_group = np.bincount(labels[owner], minlength=G) if owner.size else np.zeros(G, dtype=np.int64)
+    e_start = np.concatenate([[0], np.cumsum(per_group)])
     systems = []
-    for g in range(labels.max() + 1 if n else 0):
-        members = np.flatnonzero(labels == g)
-        local = {int(p): a for a, p in enumerate(members)}
-        parts = {"upper": [[] for _ in members], "lower": [[] for _ in members]}
-        sel = np.flatnonzero(labels[links[:, 0]] == g) if links.size else np.empty(0, dtype=np.int64)
-        for p in sel:
-            i, j = int(links[p, 0]), int(links[p, 1])
-            a, b = local[i], local[j]
-            # gamma_i(y) = sum_z Psi_ij[y, z] w_jz / m: for i the rows of Psi_ij^T are j's samples.
-            parts["upper"][a].append((b, lpsi[p].T))
-            parts["lower"][b].append((a, lpsi[p]))
-        cols_out: dict[str, list[np.ndarray]] = {"upper": [], "lower": []}
-        mats_out: dict[str, list[np.ndarray]] = {"upper": [], "lower": []}
-        for side in ("upper", "lower"):
-            for entries in parts[side]:
-                if not entries:
-                    cols_out[side].append(np.empty(0, dtype=np.int64))
-                    mats_out[side].append(np.zeros((0, m)))
-                    continue
-                cols = np.concatenate([b * m + np.arange(m) for b, _ in entries])
-                mat = np.vstack([mt for _, mt in entries]) / m
-                keep = mat.max(axis=1) > 0.0
-                cols_out[side].append(cols[keep])
-                mats_out[side].append(np.ascontiguousarray(mat[keep]))
+    for g in range(G):
+        members = order[starts[g]:starts[g] + counts[g]]
+        sl = slice(e_start[g], e_start[g + 1])
+        ptr = np.zeros(members.size + 1, dtype=np.int64)
+        ptr[1:] = np.cumsum(np.bincount(local[owner[sl]], minlength=members.size))
         systems.append(GroupSystem(
-            members=members,
-            upper_cols=cols_out["upper"],
-            lower_cols=cols_out["lower"],
-            upper_psi=mats_out["upper"],
-            lower_psi=mats_out["lower"],
-            ordered_links=2 * int(sel.size),
+            members=members, psi=psi, rows_nz=rows_nz, pair_max=pair_max, adj_ptr=ptr, adj_pair=rows[sl].copy(), adj_other=local[other[sl]],
+            adj_first=first[sl].copy(), ordered_links=int(per_group[g]),
         ))
     return labels, systems
 
@@ -498,15 +738,15 @@ def solve_group(system: GroupSystem, unary: np.ndarray, config: IDPConfig, dtype
     if _numba is not None and config.use_numba and B * m <= COMPILED_BATCH:
         # Small batches (the PID, a few candidates): the compiled loop beats the per-call overhead
         # of the matrix products (docs/performance.md).
-        logw, rounds, conv = _gs_kernel(*system.flat(), np.ascontiguousarray(unary, dtype=np.float64),
+        logw, rounds, conv = _gs_kernel(*system.kernel_args(), np.ascontiguousarray(unary, dtype=np.float64),
                                         np.ascontiguousarray(start), int(config.max_rounds), float(threshold),
                                         float(config.tolerance), alpha, -700.0)
         return GroupSolution(logw=logw, rounds=rounds.astype(np.int64), converged=conv)
     # Candidates along the last axis: gathering a neighbour's samples then takes whole contiguous
     # rows, and the products are (m, rows) @ (rows, B) (about 1.6x faster than the other layout).
-    upc, loc = system.upper_cols, system.lower_cols
-    upm = [np.ascontiguousarray(p.T, dtype=dtype) for p in system.upper_psi]
-    lom = [np.ascontiguousarray(p.T, dtype=dtype) for p in system.lower_psi]
+    upc, loc, up_psi, lo_psi = system.row_lists()
+    upm = [np.ascontiguousarray(p.T, dtype=dtype) for p in up_psi]
+    lom = [np.ascontiguousarray(p.T, dtype=dtype) for p in lo_psi]
     final = start.copy()
     rounds_done = np.zeros(B, dtype=np.int64)
     converged = np.zeros(B, dtype=bool)
@@ -563,6 +803,73 @@ def solve_group(system: GroupSystem, unary: np.ndarray, config: IDPConfig, dtype
     return GroupSolution(logw=final, rounds=rounds_done, converged=converged)
 
 
+@dataclass(kw_only=True)
+class ActiveSolution(GroupSolution):
+    """:class:`GroupSolution` of :func:`solve_group_active`, with ``active`` (B, s) the members
+    whose weights were re-solved (every other member holds its PID weights exactly)."""
+
+    active: np.ndarray
+
+
+def solve_group_active(system: GroupSystem, robot: np.ndarray, config: IDPConfig, *, pid_logw: np.ndarray,
+                       base: np.ndarray, field: np.ndarray | None = None) -> ActiveSolution:
+    """TID of one group for B robot terms ``robot`` (B, s, m), warm-started from the group's PID
+    (``pid_logw`` (s, m), ``base`` (s, m) the robot-independent unary, walls), re-solving only the
+    members whose weights the robot actually moves.
+
+    The active set A starts as the members whose robot term is not the same for all their samples
+    (a constant does not change a best response, and is taken out). Rounds of the update of
+    :func:`solve_group` run over A in index order, the others held at their PID weights w0; since
+    the cost is linear in the others' weights, a member's cost is its PID field
+    f_i = (1/m) sum_j Psi_ij w0_j (``field``, computed when None) plus (1/m) sum_{j in A} Psi_ij (w_j - w0_j).
+    After each round every member k outside A linked to A is tested: its best response to the new
+    weights is compared with its best response to the PID weights, and k joins A when the two
+    differ by TV >= tolerance. Stop (converged) when the largest TV change over A in a round is
+    below ``tolerance`` and no member joined; after ``max_rounds`` rounds (not converged). The result is a fixed point up
+    to the tolerance: A at its rounds' stop, everyone else's best response moved by less than the
+    tolerance from the PID's, which was itself one.
+    """
+    B, s, m = robot.shape
+    pid_logw = np.asarray(pid_logw, dtype=float).reshape(s, m)
+    base = np.asarray(base, dtype=float).reshape(s, m)
+    if field is None:
+        field = pid_field(system, pid_logw)
+    gam0 = -(field + base)
+    br0 = np.exp(gam0 - gam0.max(axis=1, keepdims=True))
+    br0 /= br0.mean(axis=1, keepdims=True)
+    if _numba is None or not config.use_numba:
+        raise RuntimeError("the active-set TID needs numba (idp.tid_solver = 'full' works without)")
+    # A best response is unchanged by a constant added to a member's costs: take out each
+    # member's smallest robot term, which can be c_robot e^30 for every sample of someone the
+    # robot runs into, where float64 would keep the O(1) differences only to 1/16.
+    robot = np.asarray(robot, dtype=float)
+    robot = robot - robot.min(axis=2, keepdims=True)
+    dtype = system.psi.dtype  # the products in psi's precision (config.precision)
+    logw, active, rounds, conv = _active_kernel(*system.kernel_args(), system.pair_max, np.ascontiguousarray(field),
+                                                np.ascontiguousarray(base), np.ascontiguousarray(robot, dtype=float),
+                                                np.ascontiguousarray(pid_logw), br0, int(config.max_rounds),
+                                                float(config.tolerance), float(config.active_tolerance),
+                                                float(config.damping), -700.0, np.zeros((B, s, m), dtype=dtype),
+                                                np.zeros((B, m), dtype=dtype), np.zeros((B, m), dtype=dtype))
+    return ActiveSolution(logw=logw, rounds=rounds, converged=conv, active=active)
+
+
+def pid_field(system: GroupSystem, logw: np.ndarray) -> np.ndarray:
+    """(s, m) f_i(y) = (1/m) sum_j sum_z Psi_ij[y, z] w_jz of each member against the weights
+    exp(``logw``) (s, m)."""
+    w = np.exp(np.maximum(np.asarray(logw, dtype=float), -700.0))
+    if _numba is not None:
+        return _field_kernel(*system.kernel_args(), np.ascontiguousarray(w))
+    s, m = w.shape
+    out = np.zeros((s, m))
+    for a in range(s):
+        for e in range(system.adj_ptr[a], system.adj_ptr[a + 1]):
+            P = system.psi[system.adj_pair[e]].astype(float)
+            o = system.adj_other[e]
+            out[a] += P @ w[o] if system.adj_first[e] else w[o] @ P
+    return out / m
+
+
 def effective_sample_size(logw: np.ndarray) -> np.ndarray:
     """Kish's effective sample size (sum w)^2 / sum w^2 along the last axis (m for equal weights,
     1 when one sample holds all the mass)."""
@@ -590,6 +897,13 @@ class PeerModel:
     pid_rounds: np.ndarray
     pid_converged: np.ndarray
     distances: np.ndarray | None = None
+    fields: dict[int, np.ndarray] = field(default_factory=dict)
+
+    def group_field(self, g: int) -> np.ndarray:
+        """(s, m) the PID field of group ``g``'s members (:func:`pid_field`), computed once."""
+        if g not in self.fields:
+            self.fields[g] = pid_field(self.groups[g], self.pid_logw[self.groups[g].members])
+        return self.fields[g]
 
     def sample_distances(self) -> np.ndarray:
         if self.distances is None:
@@ -613,7 +927,7 @@ def build_peer_model(*, nid: NIDSamples, config: IDPConfig, static_map: StaticMa
                      pedestrian_radius: float = 0.25) -> PeerModel:
     """Pairwise costs, interaction groups and the PID (robot absent) of one cycle."""
     pairs = candidate_pairs(nid, config.d_cut)
-    psi = pairwise_psi(nid=nid, pairs=pairs, config=config)
+    psi = pairwise_psi(nid=nid, pairs=pairs, config=config, dtype=np.dtype(config.precision))
     obstacle = obstacle_hits(nid, static_map, pedestrian_radius)
     labels, groups = build_groups(nid.n, pairs, psi, nid.m)
     pid = np.zeros((nid.n, nid.m))
@@ -656,12 +970,31 @@ class TIDResult:
         }
 
 
+def _distinct_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Candidates with the same robot term over a group get the same TID, so each is solved once:
+    the first row of each distinct value and, per row, which one it is (a dict of the rows'
+    bytes; np.unique(axis=0) sorts and took a third of the TID's time)."""
+    seen: dict[bytes, int] = {}
+    first: list[int] = []
+    back = np.empty(rows.shape[0], dtype=np.int64)
+    for r in range(rows.shape[0]):
+        key = rows[r].tobytes()
+        if key not in seen:
+            seen[key] = len(first)
+            first.append(r)
+        back[r] = seen[key]
+    return np.asarray(first, dtype=np.int64), back
+
+
 def solve_tid(model: PeerModel, *, robot: np.ndarray, restricted: bool = True) -> TIDResult:
     """TID of each candidate from its robot term ``robot`` (K, n, m) (:func:`robot_costs`).
 
-    ``restricted`` re-solves only the groups with a non-zero robot term (the others keep their
-    PID, which is what the full solve gives them); ``restricted=False`` re-solves every group for
-    every candidate (the reference the restricted solve is tested against)."""
+    Only the groups with a non-zero robot term are solved; every other group's TID is its PID.
+    With ``config.tid_solver = "active"`` (default) a touched group is warm-started from its PID and
+    only the members the robot moves are re-solved (:func:`solve_group_active`; ``touched`` marks
+    them); with ``"full"`` every member of a touched group is re-solved from the NID
+    (:func:`solve_group`). ``restricted=False`` re-solves every group for every candidate from the
+    NID (the reference the other two are tested against)."""
     cfg = model.config
     K = robot.shape[0]
     n, m = model.nid.n, model.nid.m
@@ -671,19 +1004,27 @@ def solve_tid(model: PeerModel, *, robot: np.ndarray, restricted: bool = True) -
     G = len(model.groups)
     rounds = np.broadcast_to(model.pid_rounds, (K, G)).copy()
     converged = np.broadcast_to(model.pid_converged, (K, G)).copy()
+    active = restricted and cfg.tid_solver == "active"
+    if cfg.tid_solver not in ("active", "full"):
+        raise ValueError(f"unknown TID solver {cfg.tid_solver!r}")
     for g, system in enumerate(model.groups):
         mem = system.members
         part = robot[:, mem]
         ks = np.flatnonzero(part.any(axis=(1, 2))) if restricted else np.arange(K)
         if ks.size == 0:
             continue
-        # Candidates with the same robot term over this group get the same TID: solve each once.
-        _, first, back = np.unique(part[ks].reshape(ks.size, -1), axis=0, return_index=True, return_inverse=True)
-        back = back.reshape(-1)
-        unary = cfg.c_obs * model.obstacle[mem][None] + part[ks[first]]
-        sol = solve_group(system, unary, cfg, dtype=np.dtype(cfg.precision))
-        logw[np.ix_(ks, mem)] = sol.logw[back]
-        touched[np.ix_(ks, mem)] = True
+        first, back = _distinct_rows(part[ks].reshape(ks.size, -1))
+        base = cfg.c_obs * model.obstacle[mem]
+        if active:
+            sol = solve_group_active(system, part[ks[first]], cfg, pid_logw=model.pid_logw[mem], base=base,
+                                     field=model.group_field(g))
+            sub = np.ix_(ks, mem)
+            logw[sub] = sol.logw[back]
+            touched[sub] = sol.active[back]
+        else:
+            sol = solve_group(system, base[None] + part[ks[first]], cfg, dtype=np.dtype(cfg.precision))
+            logw[np.ix_(ks, mem)] = sol.logw[back]
+            touched[np.ix_(ks, mem)] = True
         rounds[ks, g] = sol.rounds[back]
         converged[ks, g] = sol.converged[back]
     return TIDResult(logw=logw, touched=touched, robot=robot, rounds=rounds, converged=converged)
@@ -813,7 +1154,10 @@ __all__ = [
     "build_peer_model",
     "solve_tid",
     "solve_group",
+    "solve_group_active",
+    "pid_field",
     "GroupSolution",
+    "ActiveSolution",
     "effective_sample_size",
     "robot_costs",
     "robot_reach",
