@@ -92,8 +92,9 @@ def unpatch(monkey: list) -> None:
     monkey.clear()
 
 
-def flow_hook(clock: Clock):
-    """An ``on_control`` hook that predicts the flow map once per simulated second, as the planner does."""
+def flow_hook(clock: Clock, warm: dict[str, float]):
+    """An ``on_control`` hook that predicts the flow map once per simulated second, as the planner
+    does; at its first call (t = 0, the warm-up done) it copies the clock's totals into ``warm``."""
     from mipcli.flow import predict_flow
     from mipcli.planning.config import PlannerConfig
 
@@ -101,6 +102,8 @@ def flow_hook(clock: Clock):
     last = [-np.inf]
 
     def hook(obs, crowd, decision) -> None:
+        if not warm:
+            warm.update(clock.total, cpu=time.process_time())
         if obs.time - last[0] < 1.0 - 1e-9 or len(obs.crowd) == 0:
             return
         last[0] = obs.time
@@ -123,11 +126,18 @@ def run(scenario: str, *, policy: str, seed: int, duration: float, sensors: tupl
     try:
         pol = make_policy(policy, None)
         pol.act = clock.wrap("policy", pol.act)
+        warm: dict[str, float] = {}
         c0 = time.process_time()
         ep = run_episode(load_scenario(scenario), policy=pol, seed=seed, duration=duration, sensors=sensors,
-                         params=SimParams(tracker=tracker), on_control=flow_hook(clock))
+                         params=SimParams(tracker=tracker), on_control=flow_hook(clock, warm))
         c1 = time.process_time()
-        loop = c1 - c0 - clock.total["flow map 1 Hz"]
+        # From t = 0 on: the warm-up (crowd steps and awareness before the robot starts, and the
+        # set-up) is reported apart, as total CPU seconds.
+        warm_cpu = warm["cpu"] - c0 - warm.get("flow map 1 Hz", 0.0) - warm.get("policy", 0.0) - warm.get("tracker", 0.0) \
+            - warm.get("observation", 0.0)
+        after = {p: clock.total[p] - warm.get(p, 0.0) for p in ("sim step", "awareness", "frames")}
+        clock.total.update(after)
+        loop = c1 - c0 - warm_cpu - clock.total["flow map 1 Hz"]
         clock.total["loop rest"] = loop - sum(clock.total[p] for p in ("sim step", "awareness", "frames", "observation", "policy", "tracker"))
         with LogWriter(tmp / f"{scenario}.mcap", command="simulate", params={}, argv=["benchmark"]) as writer:
             write_episode(ep, writer)
@@ -136,8 +146,7 @@ def run(scenario: str, *, policy: str, seed: int, duration: float, sensors: tupl
     finally:
         unpatch(monkey)
     people = float(np.mean([len(f) for f in ep.crowd]))
-    warm = ep.scenario.warmup
-    return clock.total, ep.outcome, people, warm
+    return clock.total, ep.outcome, people, (ep.scenario.warmup, warm_cpu)
 
 
 def main() -> None:
@@ -151,19 +160,20 @@ def main() -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"numpy {np.__version__}; load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"policy {args.policy}, tracker {args.tracker}, {args.duration:.0f} s episodes, seed {args.seed}; "
-          "CPU seconds per simulated second (the warm-up's steps are in 'sim step' and 'awareness')")
-    print(f"{'scenario':<14} {'sensors':<7} {'people':>6} {'outcome':<16} " + " ".join(f"{p:>13}" for p in PHASES) + f" {'total':>7}")
+          "CPU seconds per simulated second from t = 0; the warm-up (crowd only, before t = 0) as CPU seconds for its length")
+    print(f"{'scenario':<14} {'sensors':<7} {'people':>6} {'outcome':<16} " + " ".join(f"{p:>13}" for p in PHASES)
+          + f" {'total':>7} {'warm-up':>14}")
     with threadpool_limits(1), tempfile.TemporaryDirectory() as tmp:
         run(args.scenarios.split(",")[0], policy=args.policy, seed=args.seed, duration=2.0, sensors=SENSOR_NAMES,
             tracker=args.tracker, tmp=Path(tmp))  # compile / load the kernels outside the timing
         for name in args.scenarios.split(","):
             for label, sensors in (("none", ()), ("all", SENSOR_NAMES)):
-                total, outcome, people, warm = run(name, policy=args.policy, seed=args.seed, duration=args.duration,
-                                                   sensors=sensors, tracker=args.tracker, tmp=Path(tmp))
+                total, outcome, people, (warm_s, warm_cpu) = run(name, policy=args.policy, seed=args.seed, duration=args.duration,
+                                                                 sensors=sensors, tracker=args.tracker, tmp=Path(tmp))
                 sim_s = outcome.time
-                cells = " ".join(f"{total[p] / sim_s:>13.3f}" for p in PHASES)
+                cells = " ".join(f"{total[p] / sim_s:>13.4f}" for p in PHASES)
                 print(f"{name:<14} {label:<7} {people:>6.0f} {outcome.outcome + f' {sim_s:.1f} s':<16} {cells} "
-                      f"{sum(total[p] for p in PHASES) / sim_s:>7.3f}")
+                      f"{sum(total[p] for p in PHASES) / sim_s:>7.3f} {f'{warm_cpu:.2f} s / {warm_s:.0f} s':>14}")
     print(f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())} at the end")
 
 
