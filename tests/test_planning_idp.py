@@ -539,3 +539,17 @@ def test_pair_storage_field_and_row_prefilter():
         want = np.stack([sum(dense[i, j] @ np.exp(logw[j]) for j in mem if j != i) / nid.m for i in mem]) \
             if mem.size > 1 else np.zeros((1, nid.m))
         np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+
+
+def test_nid_compiled_integration_matches_numpy():
+    from mipcli.planning import nid as nid_mod
+
+    rng = np.random.default_rng(2)
+    n, m, T = 4, 8, 40
+    args = (rng.normal(size=(n, m, 2, T)), rng.normal(0, 1.5, (n, 2)), rng.uniform(-3, 3, n), rng.uniform(0.1, 0.4, n),
+            0.3, rng.normal(0, 0.2, (n, m, 2)), 2.0, np.full(T, 0.1), rng.normal(0, 5, (n, 2)))
+    fast = nid_mod._integrate_numba(*args)
+    slow = nid_mod._integrate_numpy(*args)
+    for f, s in zip(fast, slow):
+        np.testing.assert_allclose(f, s, atol=1e-12)
+    assert (np.linalg.norm(np.diff(fast[0], axis=2), axis=-1) <= 2.0 * 0.1 + 1e-12).all()  # speed cap

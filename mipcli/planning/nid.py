@@ -23,6 +23,64 @@ from mipcli.types import Crowd
 
 from mipcli.planning.config import NIDConfig
 
+try:  # numba fuses the per-sample arithmetic below (docs/performance.md); numpy is the fallback.
+    import numba as _numba
+except ImportError:  # pragma: no cover - numba is installed in the project's venv
+    _numba = None
+
+
+def _integrate_numpy(u, vel, heading, s_par, lateral, offsets, max_speed, dts, pos):
+    """Samples (n, m, T, 2) from the GP draws u (n, m, 2, T) in the walking frame: scaled, rotated,
+    offset, added to the velocity, capped at max_speed and integrated (the module docstring), and
+    the spread (n, T), each step's largest distance of a sample from sample 0."""
+    u = np.ascontiguousarray(u.transpose(0, 1, 3, 2))
+    u[..., 0] *= s_par[:, None, None]
+    u[..., 1] *= lateral
+    c, s = np.cos(heading), np.sin(heading)
+    dv = np.empty_like(u)
+    dv[..., 0] = c[:, None, None] * u[..., 0] - s[:, None, None] * u[..., 1]
+    dv[..., 1] = s[:, None, None] * u[..., 0] + c[:, None, None] * u[..., 1]
+    dv += offsets[:, :, None, :]
+    v = vel[:, None, None, :] + dv
+    sp = np.linalg.norm(v, axis=-1, keepdims=True)
+    v = np.where(sp > max_speed, v * (max_speed / np.maximum(sp, 1e-12)), v)
+    samples = pos[:, None, None, :] + np.cumsum(v * dts[None, None, :, None], axis=2)
+    dev = samples - samples[:, :1]
+    return samples, np.hypot(dev[..., 0], dev[..., 1]).max(axis=1)
+
+
+if _numba is not None:
+
+    @_numba.njit(cache=True)
+    def _integrate_numba(u, vel, heading, s_par, lateral, offsets, max_speed, dts, pos):  # pragma: no cover
+        n, m, _, T = u.shape
+        out = np.empty((n, m, T, 2))
+        spread = np.zeros((n, T))
+        for i in range(n):
+            c = np.cos(heading[i])
+            s = np.sin(heading[i])
+            for y in range(m):
+                x0 = pos[i, 0]
+                x1 = pos[i, 1]
+                for k in range(T):
+                    a = u[i, y, 0, k] * s_par[i]
+                    b = u[i, y, 1, k] * lateral
+                    v0 = vel[i, 0] + (c * a - s * b) + offsets[i, y, 0]
+                    v1 = vel[i, 1] + (s * a + c * b) + offsets[i, y, 1]
+                    sp = np.sqrt(v0 * v0 + v1 * v1)
+                    if sp > max_speed:
+                        f = max_speed / max(sp, 1e-12)
+                        v0 *= f
+                        v1 *= f
+                    x0 += v0 * dts[k]
+                    x1 += v1 * dts[k]
+                    out[i, y, k, 0] = x0
+                    out[i, y, k, 1] = x1
+                    d0 = x0 - out[i, 0, k, 0]
+                    d1 = x1 - out[i, 0, k, 1]
+                    spread[i, k] = max(spread[i, k], np.sqrt(d0 * d0 + d1 * d1))
+        return out, spread
+
 
 @dataclass(kw_only=True)
 class NIDSamples:
@@ -107,18 +165,12 @@ def sample_nid(*, crowd: Crowd, times: np.ndarray, config: NIDConfig, rng: np.ra
     chol = se_kernel_factor(times, config.length_scale)
     # (n, m, T, 2) GP draws in the walking frame; sample 0 stays the mean.
     z = rng.standard_normal((n, m, 2, T))
-    u = np.ascontiguousarray((z @ chol.T).transpose(0, 1, 3, 2))  # matmul: 10x faster than einsum here
+    u = z @ chol.T  # (n, m, 2, T); matmul: 10x faster than einsum here
     u[:, 0] = 0.0
     s_par = config.speed_std + config.speed_std_per_speed * speed
-    u[..., 0] *= s_par[:, None, None]
-    u[..., 1] *= config.lateral_std
-    c, s = np.cos(heading), np.sin(heading)
-    dv = np.empty_like(u)
-    dv[..., 0] = c[:, None, None] * u[..., 0] - s[:, None, None] * u[..., 1]
-    dv[..., 1] = s[:, None, None] * u[..., 0] + c[:, None, None] * u[..., 1]
+    offsets = np.zeros((n, m, 2))
     if config.use_track_covariance and crowd.covariances is not None:
         cov_v = np.asarray(crowd.covariances, dtype=float)[:, 2:4, 2:4]
-        offsets = np.zeros((n, m, 2))
         for i in range(n):
             if np.all(np.isfinite(cov_v[i])):
                 sym = 0.5 * (cov_v[i] + cov_v[i].T)
@@ -126,14 +178,10 @@ def sample_nid(*, crowd: Crowd, times: np.ndarray, config: NIDConfig, rng: np.ra
                 root = q * np.sqrt(np.clip(w, 0.0, None))
                 offsets[i] = rng.standard_normal((m, 2)) @ root.T
         offsets[:, 0] = 0.0
-        dv += offsets[:, :, None, :]
-    v = vel[:, None, None, :] + dv
-    sp = np.linalg.norm(v, axis=-1, keepdims=True)
-    v = np.where(sp > config.max_speed, v * (config.max_speed / np.maximum(sp, 1e-12)), v)
-    samples = pos[:, None, None, :] + np.cumsum(v * dts[None, None, :, None], axis=2)
+    integrate = _integrate_numba if _numba is not None else _integrate_numpy
+    samples, spread = integrate(u, vel, heading, s_par, float(config.lateral_std), offsets, float(config.max_speed),
+                                dts, pos)
     mean = samples[:, 0]
-    dev = samples - mean[:, None]
-    spread = np.hypot(dev[..., 0], dev[..., 1]).max(axis=1)
     return NIDSamples(times=times, samples=samples, mean=mean, spread=spread, positions=pos, velocities=vel)
 
 
