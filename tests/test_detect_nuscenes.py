@@ -56,23 +56,29 @@ def test_lidar_detector_recall_on_pedestrians_with_enough_points(frame):
 
 
 def test_structure_rules_cut_false_detections_and_keep_the_pedestrians(frame):
-    """Groups longer than 5 m (a hedge line) and the car's own roof returns (min_range 1 m) are
-    structure: fewer detections off the pedestrians, the same pedestrians with >= 10 returns."""
-    from mipcli.perception.lidar import LidarConfig, StaticConfig
+    """Groups longer than 5 m (a hedge line, its pieces joined across gaps < bridge_gap) and
+    clusters floating above max_bottom (the car's own roof, foliage) are no people: precision
+    0.08 -> >= 0.5 on this frame (7 detections), the same pedestrians with >= 10 returns. One
+    frame is a check, not a benchmark."""
+    from mipcli.perception.lidar import LidarConfig, StaticConfig, StrictClusterConfig
 
     ctr = frame.boxes[:, :2]
     enough = frame.num_points >= 10
     clf = load_lidar_classifier(DetectConfig())
 
-    def score(static):
-        dets, _ = detect_lidar(_cloud(frame), clf, config=LidarConfig(static=static))
+    def score(static, strict=None):
+        config = LidarConfig(static=static, strict=strict or StrictClusterConfig())
+        dets, _ = detect_lidar(_cloud(frame), clf, config=config)
         d = np.hypot(dets.positions[:, None, 0] - ctr[None, :, 0], dets.positions[:, None, 1] - ctr[None, :, 1])
         return (d.min(axis=1) < 0.5).mean(), int((d[:, enough].min(axis=0) < 0.5).sum())
 
-    p_old, r_old = score(StaticConfig(max_group_extent=np.inf))
-    p_new, r_new = score(StaticConfig(min_range=1.0))
-    assert r_new == r_old == enough.sum()
-    assert p_new >= 3 * p_old and p_new >= 0.2
+    inf = float("inf")
+    p_old, r_old = score(StaticConfig(max_group_extent=inf, bridge_gap=0.0), StrictClusterConfig(max_bottom=inf))
+    p_mid, r_mid = score(StaticConfig(bridge_gap=0.0, min_range=1.0), StrictClusterConfig(max_bottom=inf))
+    p_new, r_new = score(StaticConfig())
+    assert r_new == r_mid == r_old == enough.sum()
+    assert p_mid >= 3 * p_old and p_mid >= 0.2
+    assert p_new >= 0.5 and p_new > 2 * p_mid
 
 
 def test_annotated_boxes_associate_with_their_pedestrians(frame):

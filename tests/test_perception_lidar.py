@@ -192,3 +192,59 @@ def test_static_map_removes_mapped_structure_before_clustering():
     assert not near_box(with_map.lidar_frame.strict.centroids)
     # People are untouched.
     assert len(with_map.lidar_frame.strict) == len(PEOPLE)
+
+
+def _hedge_in_pieces(rng, *, pieces=6, length=1.1, gap=0.15, x=-4.0, height=1.3):
+    """A hedge line along y at x = ``x``: ``pieces`` pieces ``length`` m long, ``gap`` m apart
+    (foliage returns with holes), 1.3 m high, 0.2 m thick; z above the ground."""
+    pts = []
+    for k in range(pieces):
+        y0 = -3.0 + k * (length + gap)
+        n = 220
+        pts.append(np.column_stack([x + rng.uniform(0, 0.2, n), rng.uniform(y0, y0 + length, n), rng.uniform(0.2, height, n)]))
+    return np.concatenate(pts)
+
+
+def test_a_hedge_in_pieces_is_structure_when_its_gaps_are_bridged():
+    """Six 1.1 m pieces with 0.15 m holes: no piece is longer than the wall or group limits, the
+    bridged line (7.4 m) is; a person 1 m in front of it stays."""
+    from _perception_scenes import person_points
+
+    from mipcli.perception.lidar import StaticConfig
+
+    rng = np.random.default_rng(7)
+    hedge = _hedge_in_pieces(rng)
+    person = person_points(rng, (-2.6, 0.5))
+    xy = np.vstack([hedge, person])[:, :2]
+    h = np.vstack([hedge, person])[:, 2]
+    is_person = np.arange(len(xy)) >= len(hedge)
+    static_off, _ = static_structure_mask(xy, h, config=StaticConfig(bridge_gap=0.0))
+    static_on, comp = static_structure_mask(xy, h, config=StaticConfig())
+    assert not static_off[~is_person].all()  # pieces survive without the bridge
+    assert static_on[~is_person].all()
+    assert not static_on[is_person].any() and (comp[is_person] >= 0).all()
+    # Holes wider than the bridge keep the pieces apart.
+    wide = _hedge_in_pieces(rng, gap=0.6)
+    static_wide, _ = static_structure_mask(wide[:, :2], wide[:, 2], config=StaticConfig())
+    assert not static_wide.all()
+
+
+def test_strict_clusters_must_stand_on_the_ground():
+    """A person-sized blob floating 1.4-1.65 m above the ground (a roof edge, a tree crown) is no
+    strict cluster; a person (lowest points at the feet) is; max_bottom = inf keeps both."""
+    from _perception_scenes import person_points
+
+    from mipcli.perception.lidar import StrictClusterConfig
+
+    rng = np.random.default_rng(8)
+    g = rng.uniform(-10, 10, (4000, 2))
+    ground = np.column_stack([g, rng.normal(0, 0.01, len(g))])
+    person = person_points(rng, (4.0, 1.0))
+    blob = np.column_stack([rng.normal(-3.0, 0.12, 150), rng.normal(3.0, 0.12, 150), rng.uniform(1.4, 1.65, 150)])
+    xyz = np.vstack([ground, person, blob]) - [0, 0, SENSOR_HEIGHT]
+    cloud = PointCloud(xyz=xyz, intensity=np.full(len(xyz), 30.0), frame="lidar", t=0.0)
+    _, _, strict = segment_cloud(cloud)
+    assert len(strict) == 1 and np.hypot(*(strict.centroids[0, :2] - (4.0, 1.0))) < 0.15
+    assert strict.bottom[0] < 0.2
+    _, _, loose = segment_cloud(cloud, config=LidarConfig(strict=StrictClusterConfig(max_bottom=float("inf"))))
+    assert len(loose) >= 2 and (loose.bottom > 1.3).sum() == len(loose) - 1

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from mipcli.perception.classifier import PersonClassifier
@@ -120,7 +122,11 @@ class StaticConfig:
     ``max_person_height`` m above the ground is structure (building walls, poles, trees), as are
     its 8 neighbours. 8-connected groups of the remaining columns that are long and thin -- major
     extent over ``wall_length`` m and mean thickness (area / major extent) under ``wall_thickness``
-    m -- are walls, fences or parked rows. Points beyond ``max_range`` m or higher than
+    m -- are walls, fences or parked rows -- and so are groups longer than ``max_group_extent`` m
+    whatever their thickness. For these two tests (not for the clustering) columns less than
+    ``bridge_gap`` m apart are one group: hedges, fences and car sides come back in pieces with
+    gaps of a few tens of cm (foliage, glancing angles), each piece shorter than the limits (0 =
+    only touching columns). Points beyond ``max_range`` m or higher than
     ``max_person_height`` are dropped. With a static map of the world (the log's ``/map``), points
     inside the map and at most ``map_margin`` m from an occupied cell (signed distance) are
     structure too.
@@ -131,6 +137,7 @@ class StaticConfig:
     wall_length: float = 3.0
     wall_thickness: float = 0.25
     max_group_extent: float = 5.0
+    bridge_gap: float = 0.2
     max_range: float = 30.0
     min_range: float = 0.0
     map_margin: float = 0.15
@@ -168,7 +175,18 @@ def static_structure_mask(
     if count:
         cells = np.argwhere(occ)
         cl = labels[cells[:, 0], cells[:, 1]] - 1
-        walls = _thin_long_components(cells * config.cell, cl, count, config)
+        if config.bridge_gap > 0:
+            # Groups for the structure tests: columns within bridge_gap of one another, whatever
+            # lies between; a touching group is never split by this, only joined to others.
+            pairs = cKDTree(cells * config.cell).query_pairs(config.bridge_gap + 1.01 * config.cell, output_type="ndarray")
+            graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(cells), len(cells)))
+            n_bridged, bridged = connected_components(graph, directed=False)
+            walls_bridged = _thin_long_components(cells * config.cell, bridged, n_bridged, config)
+            # Back to the touching groups (each inside one bridged group).
+            walls = np.zeros(count, dtype=bool)
+            walls[cl] = walls_bridged[bridged]
+        else:
+            walls = _thin_long_components(cells * config.cell, cl, count, config)
         point_label = np.where((point_label >= 0) & walls[np.maximum(point_label, 0)], -1, point_label)
     live_idx = np.flatnonzero(live)
     static[live_idx[point_label < 0]] = True
@@ -215,7 +233,10 @@ class ClusterConfig:
 
     The strict setting also keeps only clusters that look like one standing person: at least
     ``min_points`` points, top between ``min_height`` and ``max_height`` m above the ground, width
-    (major horizontal extent) between ``min_width`` and ``max_width`` m, within ``max_range`` m.
+    (major horizontal extent) between ``min_width`` and ``max_width`` m, within ``max_range`` m,
+    lowest point at most ``max_bottom`` m above the ground (a person stands on it: a cluster
+    floating higher is foliage, an awning, a vehicle's roof or a person hidden below the waist,
+    left to the fine clusters and the camera).
     """
 
     radius: float = 0.35
@@ -229,6 +250,7 @@ class ClusterConfig:
     min_width: float = 0.1
     max_width: float = 1.2
     max_range: float = 30.0
+    max_bottom: float = float("inf")
 
 
 @dataclass(kw_only=True)
@@ -250,13 +272,17 @@ class StrictClusterConfig(ClusterConfig):
     # Lidar-only detection favours precision: lower clusters (children, seated or occluded people)
     # are left to the fine clusters and the camera. 1.2 m halves nuScenes' low false detections.
     min_height: float = 1.2
+    # Hips are at ~0.85-1 m; on the simulator's 8-beam lidar (4.3 deg steps) people's lowest
+    # returns reach 1.0-1.2 m where the beams miss the legs: 1.0 lost 15 % of the fixture's lidar
+    # detections, 1.2 none. nuScenes' own roof (1.41-1.48 m) floats higher.
+    max_bottom: float = 1.2
 
 
 @dataclass(kw_only=True)
 class Clusters:
     """Clusters of one cloud: ``labels`` (n,) cluster index per input point or -1; per cluster
     (k,): ``centroids`` (k, 3) m (x, y the mean of the points, z the ground height below),
-    ``num_points``, ``top`` (highest point above ground, m), ``width`` and ``depth`` (major and
+    ``num_points``, ``top`` and ``bottom`` (highest and lowest point above ground, m), ``width`` and ``depth`` (major and
     minor horizontal extents, m), ``range`` (horizontal distance from the sensor, m)."""
 
     labels: np.ndarray
@@ -267,6 +293,7 @@ class Clusters:
     depth: np.ndarray
     range: np.ndarray
     axis: np.ndarray  # (k,) angle of the major horizontal axis, rad
+    bottom: np.ndarray
 
     def __len__(self) -> int:
         return len(self.centroids)
@@ -487,11 +514,13 @@ def _cluster_stats(xyz, height, labels, k, ground, config) -> Clusters:
     depth = _extent(v, lab, k)
     top = np.full(k, -np.inf)
     np.maximum.at(top, lab, h)
+    bottom = np.full(k, np.inf)
+    np.minimum.at(bottom, lab, h)
     xy = np.column_stack([mx, my])
     z = ground.height_at(xy) if ground is not None else np.zeros(k)
     return Clusters(
         labels=labels, centroids=np.column_stack([mx, my, z]), num_points=cnt.astype(np.int64),
-        top=top, width=width, depth=depth, range=np.hypot(mx, my), axis=axis,
+        top=top, width=width, depth=depth, range=np.hypot(mx, my), axis=axis, bottom=bottom,
     )
 
 
@@ -520,6 +549,7 @@ def _strict_filter(xyz, height, clusters: Clusters, ground, config: ClusterConfi
         & (clusters.width >= config.min_width)
         & (clusters.width <= config.max_width)
         & (clusters.range <= config.max_range)
+        & (clusters.bottom <= config.max_bottom)
     )
     return _relabel(xyz, height, clusters, keep, ground, config)
 

@@ -14,7 +14,7 @@ docs/perception.md).
   tall, not occluded or truncated; the others are ignore regions), and the median time per frame.
 - ``nuscenes``: the real nuScenes frame: projection check, lidar recall on pedestrians with >= 10
   and >= 5 returns, detections not near any pedestrian, lidar precision / recall with the
-  static-structure rules of #16 (default, with min_range 1 m, and without the group-extent rule),
+  static-structure and shape rules of #16 one by one (group extent, bridge_gap, max_bottom, min_range),
   association of the annotated CAM_BACK boxes and fusion with HOG boxes.
 - ``sim``: fixtures/nc_small.mcap (8-beam lidar) and two simulator logs made on the fly (FI-DT
   seed 10, OPEN-HIGH-DT seed 11, 8 s, every sensor) run through ``mip detect``; precision / recall at 0.3 m against /sim/pedestrians within
@@ -172,7 +172,7 @@ def nuscenes() -> None:
     from _nuscenes_frame import load_frame, projection_check
     from mipcli.perception import CameraModel, HogConfig, HogPeopleDetector, ImageBoxes, PointCloud, detect_lidar
     from mipcli.perception.detector import CameraView, DetectConfig, PedestrianDetector, load_lidar_classifier
-    from mipcli.perception.lidar import LidarConfig, StaticConfig
+    from mipcli.perception.lidar import LidarConfig, StaticConfig, StrictClusterConfig
 
     root = SHARED / "nuscenes_frame"
     if not root.is_dir():
@@ -199,9 +199,17 @@ def nuscenes() -> None:
     print(f"  lidar detections: {len(dets)}, of which {int(far.sum())} not within 0.5 m of any pedestrian ({len(lf.strict)} strict clusters, {1e3 * cpu:.0f} ms CPU)")
     # Precision: detections within 0.5 m of any annotated pedestrian; recall: of those with >= 10 returns.
     enough = fr.num_points >= 10
-    for label, static in (("default", StaticConfig()), ("min_range 1 m (the car's roof)", StaticConfig(min_range=1.0)),
-                          ("before #16 (no group-extent rule)", StaticConfig(max_group_extent=np.inf))):
-        d, _ = detect_lidar(cloud, load_lidar_classifier(DetectConfig()), config=LidarConfig(static=static))
+    inf = float("inf")
+    for label, static, strict in (
+        ("before #16 (no group-extent rule, no bridge, no max_bottom)", StaticConfig(max_group_extent=inf, bridge_gap=0.0), StrictClusterConfig(max_bottom=inf)),
+        ("group extent 5 m, no bridge, no max_bottom", StaticConfig(bridge_gap=0.0), StrictClusterConfig(max_bottom=inf)),
+        ("  + min_range 1 m (the car's roof)", StaticConfig(bridge_gap=0.0, min_range=1.0), StrictClusterConfig(max_bottom=inf)),
+        ("group extent 5 m + bridge_gap 0.2 m, no max_bottom", StaticConfig(), StrictClusterConfig(max_bottom=inf)),
+        ("group extent 5 m + max_bottom 1.2 m, no bridge", StaticConfig(bridge_gap=0.0), StrictClusterConfig()),
+        ("default (group extent 5 m + bridge_gap 0.2 m + max_bottom 1.2 m)", StaticConfig(), StrictClusterConfig()),
+        ("  + min_range 1 m", StaticConfig(min_range=1.0), StrictClusterConfig()),
+    ):
+        d, _ = detect_lidar(cloud, load_lidar_classifier(DetectConfig()), config=LidarConfig(static=static, strict=strict))
         near = dist(d.positions).min(axis=1) < 0.5 if len(d) else np.zeros(0, bool)
         found = (dist(d.positions).min(axis=0) < 0.5)[enough].sum() if len(d) else 0
         print(f"  lidar, {label}: {len(d)} detections, precision {near.mean() if len(d) else float('nan'):.2f}, "
