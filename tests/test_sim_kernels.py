@@ -1,4 +1,5 @@
-"""The compiled crowd step (mipcli.sim._kernels.crowd_step) against the numpy path it replaces."""
+"""The compiled crowd step and perception (mipcli.sim._kernels.crowd_step, crowd_perceive) against
+the numpy path they replace."""
 
 from __future__ import annotations
 
@@ -54,7 +55,8 @@ def test_compiled_step_matches_the_numpy_path(name, sf, monkeypatch):
         for field in ("pos", "vel", "yaw", "gait", "slow_time"):
             np.testing.assert_allclose(getattr(a, field), getattr(b, field), rtol=0, atol=1e-9, err_msg=f"{field} at step {k}")
         assert np.array_equal(a.wp, b.wp)
-        assert np.array_equal(a.aware, b.aware)
+        assert np.array_equal(a.aware, b.aware) and np.array_equal(a.since, b.since) and np.array_equal(a.seen, b.seen)
+        np.testing.assert_allclose(a.gaze, b.gaze, rtol=0, atol=1e-9, err_msg=f"gaze at step {k}")
         aware_steps += int(k >= 400 and a.aware.any())
     assert aware_steps > 50 and removed > 0
     if name == "BA-UT":

@@ -196,7 +196,13 @@ P_XMIN = 32
 P_YMIN = 33
 P_XMAX = 34
 P_YMAX = 35
-P_SIZE = 36
+P_AWARENESS_RANGE = 36
+P_DISTRACTED_RANGE = 37
+P_DISTRACTED_DELAY = 38
+P_COS_HALF_FOV = 39
+P_AWARENESS_MEMORY = 40
+P_MAX_HEAD_TURN = 41
+P_SIZE = 42
 
 # Layout of the robot vector of :func:`crowd_step`.
 R_MODE = 0  # 0: no robot, 1: driving (contact for everyone, the avoidance term for the reacting), 2: parked
@@ -497,3 +503,59 @@ def crowd_step(pos, vel, yaw, gait, slow_time, wp, ids, reacting, everyone_react
         if ok:
             stay += 1
     return stay
+
+
+@_jit
+def crowd_perceive(pos, yaw, ids, distracted, scan_amp, scan_freq, scan_phase, robot, everyone_sees, t, prm, aware,
+                   since, seen, gaze):
+    """:meth:`mipcli.sim.crowd.CrowdSim.update_perception` for the present pedestrians, in place.
+
+    With a robot (``robot[R_MODE]`` != 0) pedestrian a has it in view when it is within reach
+    (``awareness_range``, ``distracted_range`` for the distracted) and, unless ``everyone_sees``,
+    within the half field of view of its body yaw (the test of
+    :func:`mipcli.awareness.body_heading_aware` with the true yaw: cos of the angle >= cos half_fov,
+    or at distance 0); ``since`` is when the current stretch in view began (inf: not in view),
+    ``seen`` the last time it noticed the robot (in view for ``distracted_delay`` s when
+    distracted, at once otherwise or when ``everyone_sees``), and it is ``aware`` while ``t - seen``
+    <= ``awareness_memory``. Without a robot nobody is aware and nobody has it in view (``seen``
+    kept). Gaze: the body yaw plus, when aware of a robot, the turn towards it (capped at
+    ``max_head_turn``), else the scan A sin(2 pi f t + phi).
+    """
+    n = pos.shape[0]
+    present = robot[R_MODE] != 0.0
+    rx = robot[R_X]
+    ry = robot[R_Y]
+    ar = prm[P_AWARENESS_RANGE]
+    dr = min(prm[P_DISTRACTED_RANGE], ar)
+    cos_fov = prm[P_COS_HALF_FOV]
+    memory = prm[P_AWARENESS_MEMORY]
+    turn_max = prm[P_MAX_HEAD_TURN]
+    two_pi_t = 2.0 * math.pi
+    for a in range(n):
+        i = ids[a]
+        if present:
+            tx = rx - pos[a, 0]
+            ty = ry - pos[a, 1]
+            reach = dr if distracted[i] else ar
+            in_view = math.hypot(-tx, -ty) <= reach
+            if in_view and not everyone_sees:
+                dist = math.sqrt(tx * tx + ty * ty)
+                cos_angle = (math.cos(yaw[a]) * tx + math.sin(yaw[a]) * ty) / (dist if dist > 0.0 else 1.0)
+                in_view = dist <= ar and (cos_angle >= cos_fov or dist == 0.0)
+            if in_view:
+                since[a] = min(since[a], t)
+            else:
+                since[a] = np.inf
+            delay = prm[P_DISTRACTED_DELAY] if (distracted[i] and not everyone_sees) else 0.0
+            if in_view and t - since[a] >= delay - 1e-9:
+                seen[a] = t
+            aware[a] = t - seen[a] <= memory + 1e-9
+        else:
+            aware[a] = False
+            since[a] = np.inf
+        scan = scan_amp[i] * math.sin(two_pi_t * scan_freq[i] * t + scan_phase[i])
+        turn = scan
+        if present and aware[a]:
+            look = _wrap_angle(math.atan2(ry - pos[a, 1], rx - pos[a, 0]) - yaw[a])
+            turn = min(max(look, -turn_max), turn_max)
+        gaze[a] = _wrap_angle(yaw[a] + turn)

@@ -48,6 +48,7 @@ from mipcli.sim._kernels import (
     R_VY,
     R_X,
     R_Y,
+    crowd_perceive,
     crowd_step,
 )
 from mipcli.sim.scenario import Scenario
@@ -384,7 +385,20 @@ class CrowdSim:
 
     def update_perception(self, robot: RobotObstacle | None, *, everyone_sees: bool = False) -> None:
         """True awareness and gaze of the robot at the current state (``everyone_sees``: the parked
-        robot of the warm-up, which everyone within range has walked around)."""
+        robot of the warm-up, which everyone within range has walked around). Compiled
+        (:func:`mipcli.sim._kernels.crowd_perceive`) like :meth:`step`, else ``_perceive_numpy``."""
+        if not (self.compiled and HAVE_NUMBA) or self.ids.size == 0:
+            self._perceive_numpy(robot, everyone_sees)
+            return
+        s = self.schedule
+        rob = self._robot_vector
+        rob[R_MODE] = 0.0 if robot is None else 1.0
+        if robot is not None:
+            rob[R_X], rob[R_Y] = robot.xy[0], robot.xy[1]
+        crowd_perceive(self.pos, self.yaw, self.ids, s.distracted, s.scan_amp, s.scan_freq, s.scan_phase, rob,
+                       bool(everyone_sees), self.t, self._parameters(), self.aware, self.since, self.seen, self.gaze)
+
+    def _perceive_numpy(self, robot: RobotObstacle | None, everyone_sees: bool) -> None:
         n = self.ids.size
         s = self.schedule
         p = self.params
@@ -437,14 +451,18 @@ class CrowdSim:
                 self._step_numpy(robot, everyone_avoids)
         self.step_index += 1
 
-    def _step_compiled(self, robot: RobotObstacle | None, everyone_avoids: bool) -> None:
-        s = self.schedule
+    def _parameters(self) -> np.ndarray:
         key = (self.sf, self.params, self.scenario, self.dt, self.pedestrian_radius)
         if self._prm_key is None or any(a is not b for a, b in zip(key, self._prm_key)):
             # Rebuilt only when a parameter object is replaced (they are frozen): comparing by
             # identity costs nothing per step, comparing the dataclasses' fields would.
             self._prm_key = key
             self._prm = step_parameters(self)
+        return self._prm
+
+    def _step_compiled(self, robot: RobotObstacle | None, everyone_avoids: bool) -> None:
+        s = self.schedule
+        prm = self._parameters()
         if self._n_groups < 0:
             self._n_groups = int(s.group.max()) + 1 if s.group.size else 0
         rob = self._robot_vector
@@ -462,7 +480,7 @@ class CrowdSim:
         keep = np.empty(self.ids.size, dtype=bool)
         stay = crowd_step(
             self.pos, self.vel, self.yaw, self.gait, self.slow_time, self.wp, self.ids, self.aware, bool(everyone_avoids),
-            s.targets, s.leg_dir, s.route_len, s.desired_speed, s.group, self._n_groups, self.segments, rob, self._prm, keep,
+            s.targets, s.leg_dir, s.route_len, s.desired_speed, s.group, self._n_groups, self.segments, rob, prm, keep,
         )
         if stay < keep.size:
             self._keep(keep)
@@ -604,7 +622,7 @@ class CrowdSim:
 
 
 def step_parameters(sim: CrowdSim) -> np.ndarray:
-    """The parameter vector of :func:`mipcli.sim._kernels.crowd_step` (layout ``P_*`` there)."""
+    """The parameter vector of :func:`mipcli.sim._kernels.crowd_step` and ``crowd_perceive`` (layout ``P_*`` there)."""
     sf, p = sim.sf, sim.params
     prm = np.zeros(K.P_SIZE)
     prm[K.P_DT] = sim.dt
@@ -640,6 +658,12 @@ def step_parameters(sim: CrowdSim) -> np.ndarray:
     prm[K.P_GAIT_STRIDE] = p.gait_stride
     prm[K.P_STUCK_TIME] = p.stuck_time
     prm[K.P_XMIN], prm[K.P_YMIN], prm[K.P_XMAX], prm[K.P_YMAX] = sim.scenario.bounds
+    prm[K.P_AWARENESS_RANGE] = p.awareness_range
+    prm[K.P_DISTRACTED_RANGE] = p.distracted_range
+    prm[K.P_DISTRACTED_DELAY] = p.distracted_delay
+    prm[K.P_COS_HALF_FOV] = math.cos(p.half_fov)
+    prm[K.P_AWARENESS_MEMORY] = p.awareness_memory
+    prm[K.P_MAX_HEAD_TURN] = p.max_head_turn
     return prm
 
 
