@@ -93,30 +93,39 @@ def _pair_kernel_numpy(a: np.ndarray, b: np.ndarray, log_discount: np.ndarray, b
 if _numba is not None:
 
     @_numba.njit(cache=True, fastmath=True)
-    def _pair_kernel_numba(tx, ty, mx, my, spread, pi, pj, log_discount, bcoef, scale, d_cut, out
+    def _pair_kernel_numba(tx, ty, mx, my, spread, pi, pj, log_discount, bcoef, scale, d_cut, out, row_max
                            ):  # pragma: no cover - compiled
         # tx, ty (n, T, m): the innermost loop runs over the other pedestrian's samples, contiguous.
         # Writes psi = scale * exp(max_k [log_discount_k - b d_k]) into out (P, m, m), 0 where
-        # min_k d_k > d_cut. A row y is zero without the m x T loop when the bound
-        # |tau_iy(t_k) - mu_j(t_k)| - spread_j(t_k) exceeds d_cut at every step (mx, my, spread
-        # (n, T): j's mean and spread).
+        # min_k d_k > d_cut, and each row's largest value into row_max (P, m). With j's mean and
+        # spread (mx, my, spread (n, T)), lb_k = |tau_iy(t_k) - mu_j(t_k)| - spread_j(t_k) bounds
+        # every d_k from below: a row with lb_k > d_cut at every step is zero, and a step with
+        # lb_k > d_cut + (log_discount_0 - log_discount_T-1) / b can neither pass the cut-off nor
+        # give the maximum of a non-zero entry (a step within d_cut beats it), so it is skipped.
         npair = pi.size
         T = tx.shape[1]
         m = tx.shape[2]
         best = np.empty(m, dtype=tx.dtype)
         low = np.empty(m, dtype=tx.dtype)
+        steps = np.empty(T, dtype=np.int64)
         cut2 = d_cut * d_cut
+        reach = d_cut + (log_discount[0] - log_discount[T - 1]) / bcoef
         for p in range(npair):
             i = pi[p]
             j = pj[p]
             for y in range(m):
                 near = False
+                ns = 0
                 for k in range(T):
                     dx = tx[i, k, y] - mx[j, k]
                     dy = ty[i, k, y] - my[j, k]
-                    if np.sqrt(dx * dx + dy * dy) - spread[j, k] <= d_cut:
+                    lb = np.sqrt(dx * dx + dy * dy) - spread[j, k]
+                    if lb <= d_cut:
                         near = True
-                        break
+                    if lb <= reach:
+                        steps[ns] = k
+                        ns += 1
+                row_max[p, y] = 0.0
                 if not near:
                     for z in range(m):
                         out[p, y, z] = 0.0
@@ -124,7 +133,8 @@ if _numba is not None:
                 for z in range(m):
                     best[z] = -1e30
                     low[z] = 1e30
-                for k in range(T):
+                for q in range(ns):
+                    k = steps[q]
                     ax = tx[i, k, y]
                     ay = ty[i, k, y]
                     lk = log_discount[k]
@@ -136,8 +146,12 @@ if _numba is not None:
                         d2 = dx * dx + dy * dy
                         best[z] = max(best[z], lk - bcoef * np.sqrt(d2))
                         low[z] = min(low[z], d2)
+                top = 0.0
                 for z in range(m):
-                    out[p, y, z] = scale * np.exp(np.float64(best[z])) if low[z] <= cut2 else 0.0
+                    v = scale * np.exp(np.float64(best[z])) if low[z] <= cut2 else 0.0
+                    out[p, y, z] = v
+                    top = max(top, v)
+                row_max[p, y] = top
 
     @_numba.njit(cache=True, fastmath=True)
     def _hits_kernel_numba(sx, sy, rx, ry, kk, ii, threshold):  # pragma: no cover - compiled
@@ -454,13 +468,19 @@ if _numba is not None:
 
 
 def pairwise_psi(*, nid: NIDSamples, pairs: np.ndarray, config: IDPConfig, use_numba: bool | None = None,
-                 dtype=np.float64) -> np.ndarray:
+                 dtype=np.float64, with_row_max: bool = False):
     """(P, m, m) psi_ped(tau_{i,y}, tau_{j,z}) for the pedestrian pairs ``pairs`` (P, 2), cut off
-    to 0 where min_k |tau_iy(t_k) - tau_jz(t_k)| > d_cut, as ``dtype``; see the module docstring."""
+    to 0 where min_k |tau_iy(t_k) - tau_jz(t_k)| > d_cut, as ``dtype``; see the module docstring.
+    ``with_row_max``: also each row's largest value (P, m), returned second."""
+    psi, row_max = _pairwise_psi(nid, pairs, config, use_numba, dtype)
+    return (psi, row_max) if with_row_max else psi
+
+
+def _pairwise_psi(nid: NIDSamples, pairs: np.ndarray, config: IDPConfig, use_numba: bool | None, dtype):
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     m, T = nid.m, nid.times.size
     if pairs.shape[0] == 0:
-        return np.empty((0, m, m), dtype=dtype)
+        return np.empty((0, m, m), dtype=dtype), np.zeros((0, m))
     log_discount = np.arange(T) * np.log(config.gamma)
     use_numba = config.use_numba if use_numba is None else use_numba
     if use_numba and _numba is not None:
@@ -470,11 +490,12 @@ def pairwise_psi(*, nid: NIDSamples, pairs: np.ndarray, config: IDPConfig, use_n
         # The spread widened by 1 mm against float32's rounding (the row test must stay a bound).
         spread = (nid.spread + 1e-3).astype(np.float32)
         out = np.empty((pairs.shape[0], m, m), dtype=dtype)
+        row_max = np.empty((pairs.shape[0], m))
         _pair_kernel_numba(tx, ty, np.ascontiguousarray(mean[..., 0]), np.ascontiguousarray(mean[..., 1]), spread,
                            pairs[:, 0].copy(), pairs[:, 1].copy(), log_discount.astype(np.float32),
                            np.float32(config.b), config.c_ped * np.exp(config.b * config.th_peer),
-                           np.float32(min(config.d_cut, 1e30)), out)
-        return out
+                           np.float32(min(config.d_cut, 1e30)), out, row_max)
+        return out, row_max
     else:
         chunk = max(1, int(4e6 // (m * m * T)))
         expo = np.empty((pairs.shape[0], m, m))
@@ -485,7 +506,7 @@ def pairwise_psi(*, nid: NIDSamples, pairs: np.ndarray, config: IDPConfig, use_n
                                                     log_discount, config.b)
     psi = config.c_ped * np.exp(expo + config.b * config.th_peer)
     psi[dmin > config.d_cut] = 0.0
-    return psi.astype(dtype, copy=False)
+    return psi.astype(dtype, copy=False), psi.max(axis=2)
 
 
 def candidate_pairs(nid: NIDSamples, d_cut: float) -> np.ndarray:
@@ -663,11 +684,13 @@ def _connected_groups(n: int, links: np.ndarray) -> np.ndarray:
     return order[raw].astype(np.int64)
 
 
-def build_groups(n: int, pairs: np.ndarray, psi: np.ndarray, m: int) -> tuple[np.ndarray, list[GroupSystem]]:
+def build_groups(n: int, pairs: np.ndarray, psi: np.ndarray, m: int, row_max: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, list[GroupSystem]]:
     """Group labels (n,) and the per-group systems from the linked pairs (psi not all zero);
-    the systems share ``psi``."""
+    the systems share ``psi``. ``row_max`` (P, m): each row's largest psi, when known."""
     P = psi.shape[0]
-    row_max = psi.max(axis=2).astype(float) if P else np.zeros((0, m))
+    if row_max is None:
+        row_max = psi.max(axis=2).astype(float) if P else np.zeros((0, m))
     rows_nz = row_max > 0.0
     pair_max = row_max.max(axis=1) if P else np.zeros(0)
     linked = np.flatnonzero(pair_max > 0.0)
@@ -927,9 +950,10 @@ def build_peer_model(*, nid: NIDSamples, config: IDPConfig, static_map: StaticMa
                      pedestrian_radius: float = 0.25) -> PeerModel:
     """Pairwise costs, interaction groups and the PID (robot absent) of one cycle."""
     pairs = candidate_pairs(nid, config.d_cut)
-    psi = pairwise_psi(nid=nid, pairs=pairs, config=config, dtype=np.dtype(config.precision))
+    psi, row_max = pairwise_psi(nid=nid, pairs=pairs, config=config, dtype=np.dtype(config.precision),
+                                with_row_max=True)
     obstacle = obstacle_hits(nid, static_map, pedestrian_radius)
-    labels, groups = build_groups(nid.n, pairs, psi, nid.m)
+    labels, groups = build_groups(nid.n, pairs, psi, nid.m, row_max)
     pid = np.zeros((nid.n, nid.m))
     rounds = np.zeros(len(groups), dtype=np.int64)
     converged = np.zeros(len(groups), dtype=bool)
