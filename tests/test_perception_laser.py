@@ -3,6 +3,8 @@ bags (shared data) for precision and recall of the shipped classifier."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from _perception_scenes import leg_scan
@@ -152,3 +154,37 @@ def test_shipped_leg_forest_on_the_annotated_bags(shared_data):
         for scan, truth in _bag(shared_data / "robot_bags" / f"leg_tracker_positive_{k}_extracted.bag"):
             counts += match_points(detect_legs(scan, clf, background=bg).centres, truth, radius=0.15)
         assert counts.recall > 0.7 and counts.precision > 0.7
+
+
+@pytest.mark.shared_data
+def test_leg_forest_trained_without_positive_2_finds_its_thin_legs(shared_data, tmp_path):
+    """The positive_2 fold (the walker with 0.04-0.08 m legs): trained on positive_1 + the rear
+    laser + negatives, default threshold, static background. Recall as annotated; precision and
+    false legs per scan with the annotations on the wall dropped and the people the annotations
+    miss (tests/data/leg_annotation_gaps.csv) ignored."""
+    import pandas as pd
+
+    from mipcli.cli import main
+    from mipcli.perception.evaluation import labels_on_structure
+
+    bags = shared_data / "robot_bags"
+    model = tmp_path / "legs.npz"
+    assert main(["detect", "--train", str(bags / "leg_tracker_positive_1_extracted.bag"),
+                 "--train", str(bags / "leg_tracker_positive_7_extracted.bag"),
+                 "--negatives", str(bags / "leg_tracker_negative_2.bag"), "--sensor", "laser", "-o", str(model), "--quiet"]) == 0
+    clf = PersonClassifier.load(model)
+    frames = _bag(bags / "leg_tracker_positive_2_extracted.bag")
+    s0 = frames[0][0]
+    ranges = np.array([np.where(s.valid, s.ranges, np.nan) for s, _ in frames])
+    gaps = pd.read_csv(Path(__file__).parent / "data" / "leg_annotation_gaps.csv", comment="#")
+    gaps = gaps[gaps.bag == 2]
+    bg, raw, fixed = StaticBackground(LegConfig()), MatchCounts(), MatchCounts()
+    for i, (scan, truth) in enumerate(frames):
+        found = detect_legs(scan, clf, background=bg).centres
+        raw += match_points(found, truth, radius=0.15)
+        kept = truth[~labels_on_structure(ranges, s0.angle_min, s0.angle_increment, truth)]
+        boxes = gaps[(gaps.first_scan <= i) & (gaps.last_scan >= i)][["x_min", "y_min", "x_max", "y_max"]].to_numpy(float)
+        fixed += match_points(found, kept, radius=0.15, ignore=boxes)
+    assert raw.tp + raw.fn == 116 and fixed.tp + fixed.fn == 113
+    assert raw.recall >= 0.7
+    assert fixed.precision >= 0.8 and fixed.recall >= 0.7 and fixed.fp / len(frames) <= 0.3
