@@ -1,7 +1,7 @@
 """What a closed-loop episode costs besides the planner: CPU seconds per simulated second, by phase.
 
     python tests/benchmarks/episode_cost.py [--scenarios NC-DT,NC-UT,BA-DT,FI-DT,OPEN-HIGH-DT] [--policy straight]
-        [--duration 30] [--seed 0] [--tracker auto]
+        [--duration 30] [--seed 0] [--tracker auto] [--counterfactual]
 
 Runs :func:`mipcli.sim.run_episode` with a cheap policy (``straight`` by default) and writes the
 episode as ``mip simulate`` does (an MCAP log in a temporary directory), once with ``--sensors
@@ -15,12 +15,14 @@ none`` and once with every sensor. The phases are timed by wrapping the function
 - policy: the policy's ``act``; tracker: the trajectory tracker's command (MPC or pure pursuit);
 - flow map at 1 Hz: :func:`mipcli.flow.predict_flow` on the observed crowd once per simulated
   second, with the planner's default flow configuration, as the ``mip`` policy does (called from
-  the control hook; the cheap policies do not use it);
+  the control hook, for the policies that do not predict it themselves: with ``mip`` it is inside
+  "policy");
 - loop rest: the rest of the episode loop (robot integration, end conditions);
 - sensors: generating the lidar, scan and camera frames while writing;
 - logging: encoding and writing every message of the log, sensors excluded.
 
-Prints one row per scenario and sensor setting, and the load average.
+With ``--counterfactual`` the robot-absent crowd is stepped and logged too, as ``mip bench`` does
+by default. Prints one row per scenario and sensor setting, and the load average.
 """
 
 from __future__ import annotations
@@ -92,7 +94,7 @@ def unpatch(monkey: list) -> None:
     monkey.clear()
 
 
-def flow_hook(clock: Clock, warm: dict[str, float]):
+def flow_hook(clock: Clock, warm: dict[str, float], *, predict: bool = True):
     """An ``on_control`` hook that predicts the flow map once per simulated second, as the planner
     does; at its first call (t = 0, the warm-up done) it copies the clock's totals into ``warm``."""
     from mipcli.flow import predict_flow
@@ -104,7 +106,7 @@ def flow_hook(clock: Clock, warm: dict[str, float]):
     def hook(obs, crowd, decision) -> None:
         if not warm:
             warm.update(clock.total, cpu=time.process_time())
-        if obs.time - last[0] < 1.0 - 1e-9 or len(obs.crowd) == 0:
+        if not predict or obs.time - last[0] < 1.0 - 1e-9 or len(obs.crowd) == 0:
             return
         last[0] = obs.time
         t0 = time.process_time()
@@ -115,7 +117,8 @@ def flow_hook(clock: Clock, warm: dict[str, float]):
     return hook
 
 
-def run(scenario: str, *, policy: str, seed: int, duration: float, sensors: tuple[str, ...], tracker: str, tmp: Path):
+def run(scenario: str, *, policy: str, seed: int, duration: float, sensors: tuple[str, ...], tracker: str, tmp: Path,
+        counterfactual: bool = False):
     from mipcli.log import LogWriter
     from mipcli.log.pipeline.simulate import write_episode
     from mipcli.policies import make_policy
@@ -129,7 +132,8 @@ def run(scenario: str, *, policy: str, seed: int, duration: float, sensors: tupl
         warm: dict[str, float] = {}
         c0 = time.process_time()
         ep = run_episode(load_scenario(scenario), policy=pol, seed=seed, duration=duration, sensors=sensors,
-                         params=SimParams(tracker=tracker), on_control=flow_hook(clock, warm))
+                         params=SimParams(tracker=tracker), counterfactual=counterfactual,
+                         on_control=flow_hook(clock, warm, predict=not policy.startswith("mip")))
         c1 = time.process_time()
         # From t = 0 on: the warm-up (crowd steps and awareness before the robot starts, and the
         # set-up) is reported apart, as total CPU seconds.
@@ -156,10 +160,12 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tracker", default="auto", choices=("auto", "mpc", "pure-pursuit"))
+    ap.add_argument("--counterfactual", action="store_true", help="step and log the robot-absent crowd too (mip bench's default)")
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
           f"numpy {np.__version__}; load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"policy {args.policy}, tracker {args.tracker}, {args.duration:.0f} s episodes, seed {args.seed}; "
+    print(f"policy {args.policy}, tracker {args.tracker}, {args.duration:.0f} s episodes, seed {args.seed}"
+          f"{', with the counterfactual' if args.counterfactual else ''}; "
           "CPU seconds per simulated second from t = 0; the warm-up (crowd only, before t = 0) as CPU seconds for its length")
     print(f"{'scenario':<14} {'sensors':<7} {'people':>6} {'outcome':<16} " + " ".join(f"{p:>13}" for p in PHASES)
           + f" {'total':>7} {'warm-up':>14}")
@@ -169,7 +175,8 @@ def main() -> None:
         for name in args.scenarios.split(","):
             for label, sensors in (("none", ()), ("all", SENSOR_NAMES)):
                 total, outcome, people, (warm_s, warm_cpu) = run(name, policy=args.policy, seed=args.seed, duration=args.duration,
-                                                                 sensors=sensors, tracker=args.tracker, tmp=Path(tmp))
+                                                                 sensors=sensors, tracker=args.tracker, tmp=Path(tmp),
+                                                                 counterfactual=args.counterfactual)
                 sim_s = outcome.time
                 cells = " ".join(f"{total[p] / sim_s:>13.4f}" for p in PHASES)
                 print(f"{name:<14} {label:<7} {people:>6.0f} {outcome.outcome + f' {sim_s:.1f} s':<16} {cells} "
