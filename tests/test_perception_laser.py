@@ -122,19 +122,24 @@ def _bag(path):
     return frames
 
 
+def _forest_trained_on(bags, tmp_path, *positives):
+    """``mip detect --train`` on the given positive bags + the negatives bag (a leave-one-out fold)."""
+    from mipcli.cli import main
+
+    model = tmp_path / "legs.npz"
+    train = [a for k in positives for a in ("--train", str(bags / f"leg_tracker_positive_{k}_extracted.bag"))]
+    assert main(["detect", *train, "--negatives", str(bags / "leg_tracker_negative_2.bag"), "--sensor", "laser",
+                 "-o", str(model), "--quiet"]) == 0
+    return PersonClassifier.load(model)
+
+
 @pytest.mark.shared_data
 def test_leg_forest_trained_on_the_right_laser_finds_legs_on_the_rear_laser(shared_data, tmp_path):
     """Leave the rear laser's bag out: ``mip detect --train`` on positive_1 + positive_2 + the
     negatives bag, then positive_7 (another laser, a week later) with the static background.
     Individual legs at 0.15 m (docs/perception.md has every fold)."""
-    from mipcli.cli import main
-
     bags = shared_data / "robot_bags"
-    model = tmp_path / "legs.npz"
-    assert main(["detect", "--train", str(bags / "leg_tracker_positive_1_extracted.bag"),
-                 "--train", str(bags / "leg_tracker_positive_2_extracted.bag"),
-                 "--negatives", str(bags / "leg_tracker_negative_2.bag"), "--sensor", "laser", "-o", str(model), "--quiet"]) == 0
-    clf = PersonClassifier.load(model)
+    clf = _forest_trained_on(bags, tmp_path, 1, 2)
     frames = _bag(bags / "leg_tracker_positive_7_extracted.bag")
     bg, counts = StaticBackground(LegConfig()), MatchCounts()
     for scan, truth in frames:
@@ -164,15 +169,10 @@ def test_leg_forest_trained_without_positive_2_finds_its_thin_legs(shared_data, 
     miss (tests/data/leg_annotation_gaps.csv) ignored."""
     import pandas as pd
 
-    from mipcli.cli import main
     from mipcli.perception.evaluation import labels_on_structure
 
     bags = shared_data / "robot_bags"
-    model = tmp_path / "legs.npz"
-    assert main(["detect", "--train", str(bags / "leg_tracker_positive_1_extracted.bag"),
-                 "--train", str(bags / "leg_tracker_positive_7_extracted.bag"),
-                 "--negatives", str(bags / "leg_tracker_negative_2.bag"), "--sensor", "laser", "-o", str(model), "--quiet"]) == 0
-    clf = PersonClassifier.load(model)
+    clf = _forest_trained_on(bags, tmp_path, 1, 7)
     frames = _bag(bags / "leg_tracker_positive_2_extracted.bag")
     s0 = frames[0][0]
     ranges = np.array([np.where(s.valid, s.ranges, np.nan) for s, _ in frames])
