@@ -28,9 +28,12 @@ fixed point:
 
 (A single stop over all pedestrians would run far-away groups a different number of rounds in PID
 and TID and report a disturbance of people the robot never comes near.) PID is solved once per
-cycle; a candidate's TID re-solves only the groups where its robot term is non-zero: every other
+cycle; a candidate's TID solves only the groups where its robot term is non-zero: every other
 group's TID is its PID, exactly. Candidates with the same robot term over a group's samples share
-one solve.
+one solve. Inside a touched group the TID starts from the PID and re-solves only an active set,
+grown from the people the robot term moves by everyone whose best response the change moves by
+``active_tolerance`` or more (:func:`solve_group_active`; ``tid_solver = "full"`` re-solves the
+whole group from the NID).
 
 Wasserstein distance per pedestrian, with the empirical masses w / sum(w) on the shared samples
 and d(tau, tau') = mean_k |tau(t_k) - tau'(t_k)|:
@@ -184,16 +187,20 @@ if _numba is not None:
             b = inv_sigma[i]
             r2 = reach[i] * reach[i]
             for y in range(m):
+                # The square roots only for the samples that come within reach (most do not).
                 low = 1e300
+                for t in range(T):
+                    dx = sx[i, y, t] - rx[k, t]
+                    dy = sy[i, y, t] - ry[k, t]
+                    low = min(low, dx * dx + dy * dy)
+                if low > r2:
+                    continue
                 best = -1e300
                 for t in range(T):
                     dx = sx[i, y, t] - rx[k, t]
                     dy = sy[i, y, t] - ry[k, t]
-                    d2 = dx * dx + dy * dy
-                    low = min(low, d2)
-                    best = max(best, log_discount[t] - b * np.sqrt(d2))
-                if low <= r2:
-                    out[p, y] = scale * np.exp(min(best + b * threshold, MAX_EXPONENT))
+                    best = max(best, log_discount[t] - b * np.sqrt(dx * dx + dy * dy))
+                out[p, y] = scale * np.exp(min(best + b * threshold, MAX_EXPONENT))
         return out
 
     # Reassociation (vectorised dot products) without the no-NaN / no-inf assumptions: the
