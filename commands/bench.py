@@ -19,6 +19,7 @@ from mipcli.commands._common import (
     say_if_compiling,
 )
 from mipcli.errors import EXIT_USAGE, MipError
+from mipcli.jit import episode_kernels
 
 DEFAULT_EPISODES = 40
 
@@ -119,8 +120,7 @@ def register(app: typer.Typer) -> None:
             say(f"benchmark: {size}, up to about {estimate} on {where} (measured per-episode rates; docs/benchmark.md)")
             raise _ConfirmationNeeded("the full grid runs only with --yes (or choose --scenarios, --episodes or --smoke)")
         say(f"benchmark: {size} on {where}; up to about {estimate}", quiet=quiet)
-        if any(p.startswith("mip") for p in grid.policies):
-            say_if_compiling(quiet=quiet)
+        say_if_compiling(episode_kernels(grid.policies), quiet=quiet)
 
         failures: list[str] = []
         finished = 0

@@ -8,6 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
+from mipcli.jit import episode_kernels
 from mipcli.commands._common import (
     ConfigOpt,
     OutputOpt,
@@ -83,8 +84,7 @@ def register(app: typer.Typer) -> None:
         policy_cfg = section(section(cfg, "policy"), policy) if "policy" in cfg else {}
         sc = load_scenario(scenario)
         say(f"simulating {sc.name} with {policy} (seed {seed})", quiet=quiet)
-        if policy.startswith("mip"):
-            say_if_compiling(quiet=quiet)
+        say_if_compiling(episode_kernels([policy]), quiet=quiet)
         import math
 
         n_steps = int(math.ceil((sc.time_limit if duration is None else duration) / params.dt))

@@ -12,8 +12,17 @@ from __future__ import annotations
 import importlib
 from collections.abc import Iterable
 
-# The modules whose kernels the planner uses: IDP pairs, passive safety, the flow prediction.
-PLANNER_KERNELS = ("mipcli.planning.idp", "mipcli.planning.safety", "mipcli.flow.solver")
+# The modules whose kernels the planner uses: NID samples, IDP pairs, passive safety, the flow prediction.
+PLANNER_KERNELS = ("mipcli.planning.nid", "mipcli.planning.idp", "mipcli.planning.safety", "mipcli.flow.solver")
+# The simulator's: the crowd step and its perception (a few seconds on first use).
+SIM_KERNELS = ("mipcli.sim._kernels",)
+
+
+def episode_kernels(policies: Iterable[str]) -> tuple[str, ...]:
+    """The kernel modules a simulated episode of any of ``policies`` runs: the simulator's, and
+    the planner's when a ``mip`` variant is among them."""
+    planner = PLANNER_KERNELS if any(p.startswith("mip") for p in policies) else ()
+    return SIM_KERNELS + planner
 
 
 def cold_kernels(modules: Iterable[str]) -> list[str]:

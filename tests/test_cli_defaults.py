@@ -89,6 +89,19 @@ def test_the_compile_note_is_one_line_and_only_when_cold(monkeypatch, capsys):
     assert capsys.readouterr().err == ""
 
 
+def test_episodes_check_the_simulator_kernels_and_the_planner_only_for_mip():
+    import numba.core.registry
+
+    from mipcli.jit import PLANNER_KERNELS, SIM_KERNELS, episode_kernels
+
+    assert episode_kernels(["orca", "dwa"]) == SIM_KERNELS
+    assert set(episode_kernels(["orca", "mip-noawareness"])) == set(SIM_KERNELS + PLANNER_KERNELS)
+    # Every listed module holds compiled kernels, so a renamed module cannot silently drop its note.
+    for name in SIM_KERNELS + PLANNER_KERNELS:
+        module = importlib.import_module(name)
+        assert any(isinstance(v, numba.core.registry.CPUDispatcher) for v in vars(module).values()), name
+
+
 def test_smoke_episodes_leave_time_to_reach_the_goal():
     from mipcli.bench.grid import SMOKE_ROUTE_MARGIN, SMOKE_SCENARIOS, smoke_duration
     from mipcli.robot import robot_from_config
