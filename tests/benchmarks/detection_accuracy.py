@@ -2,6 +2,7 @@
 docs/perception.md).
 
     python tests/benchmarks/detection_accuracy.py [--only legs,hog,nuscenes,sim]
+    python tests/benchmarks/detection_accuracy.py --only leg-misses [--leg-threshold 0.5] [--leg-variants before-0.6]
 
 - ``legs``: leave-one-bag-out over the annotated leg_tracker bags (positive_1, positive_2, the
   rear laser's positive_7): the leg forest trained by ``mip detect --train`` on the other two and
@@ -9,6 +10,9 @@ docs/perception.md).
   individual legs at 0.15 m and false legs per scan, per fold and threshold, as annotated and with
   the labels corrected (annotations lying on the room dropped, the unannotated people of
   tests/data/leg_annotation_gaps.csv ignored).
+- ``leg-misses``: the same folds, every annotated leg and false leg by cause (no segment, low
+  confidence, static, warm-up; false legs inside or outside the boxes of
+  tests/data/leg_annotation_gaps.csv).
 - ``hog``: OpenCV HOG on the 20 hand-labelled frames of vtest.avi (tests/data/vtest_people.csv):
   precision / recall at IoU 0.5 over all labelled people and over the "reasonable" ones (>= 50 px
   tall, not occluded or truncated; the others are ignore regions), and the median time per frame.
@@ -121,6 +125,75 @@ def legs() -> None:
         g = pooled_fixed[thr]
         print(f"  threshold {thr:.1f}: P {c.precision:.3f} R {c.recall:.3f} F1 {f1:.3f} false legs / scan {c.fp / scans:.2f}"
               f"   corrected: P {g.precision:.3f} R {g.recall:.3f} false legs / scan {g.fp / scans:.2f}")
+
+
+def leg_misses(threshold: float = 0.5, variants: str = "current") -> None:
+    """Why each held-out fold misses: every annotated leg and every false leg of the leave-one-out
+    runs, by cause. ``variants`` "before-0.6" trains with the scan copies used before the 0.6 copy
+    was added (the run the diagnosis of docs/perception.md describes)."""
+    from mipcli.cli import main as mip
+    from mipcli.perception import LegConfig, PersonClassifier
+    from mipcli.perception import training
+    from mipcli.perception.laser import StaticBackground, segment_scan
+
+    bags = SHARED / "robot_bags"
+    if not bags.is_dir():
+        print("leg-misses: no shared robot_bags; skipped")
+        return
+    saved = training.LEG_SCAN_VARIANTS
+    if variants == "before-0.6":
+        training.LEG_SCAN_VARIANTS = tuple(v for v in saved if v != (0.6, 1))
+    positives = {k: bags / f"leg_tracker_positive_{k}_extracted.bag" for k in (1, 2, 7)}
+    print(f"leg-misses: threshold {threshold}, scan copies {training.LEG_SCAN_VARIANTS}; an annotated leg is found when a")
+    print("  detection is within 0.15 m (not one-to-one: up to a few more than the TP of 'legs'); otherwise by cause: no segment within 0.15 m, the forest below the threshold")
+    print("  (median width of those segments), static with a confident forest, or the background's warm-up;")
+    print("  false legs: inside a box of tests/data/leg_annotation_gaps.csv or not; annotations on the room")
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            for held, path in positives.items():
+                model = Path(tmp) / f"legs_without_{held}.npz"
+                train = [a for k, p in positives.items() if k != held for a in ("--train", str(p))]
+                mip(["detect", *train, "--negatives", str(bags / "leg_tracker_negative_2.bag"), "--sensor", "laser",
+                     "-o", str(model), "--quiet"])
+                clf, frames = PersonClassifier.load(model), _bag_frames(path)
+                on_room, boxes = _label_corrections(held, frames)
+                cfg = LegConfig(threshold=threshold)
+                bg = StaticBackground(cfg)
+                cause = {"found": 0, "no segment": 0, "low confidence": 0, "static": 0, "warm-up": 0}
+                low_widths, fp_in, fp_out = [], 0, 0
+                for i, (scan, truth) in enumerate(frames):
+                    segs = segment_scan(scan, config=cfg)
+                    conf = clf.predict(segs.features) if len(segs) else np.empty(0)
+                    static = bg.static(scan, segs)
+                    det = (conf >= threshold) & ~static
+                    t = np.empty((0, 2)) if truth is None else truth
+                    d = np.hypot(segs.centres[:, None, 0] - t[None, :, 0], segs.centres[:, None, 1] - t[None, :, 1])
+                    for j in range(len(t)):
+                        near = np.flatnonzero(d[:, j] <= 0.15)
+                        if not len(near):
+                            cause["no segment"] += 1
+                        elif det[near].any():
+                            cause["found"] += 1
+                        elif (conf[near] < threshold).all():
+                            cause["low confidence"] += 1
+                            low_widths.append(segs.features[near[np.argmin(d[near, j])], 3])
+                        else:
+                            cause["warm-up" if i < cfg.min_history else "static"] += 1
+                    for k in np.flatnonzero(det):
+                        if len(t) and d[k].min() <= 0.15:
+                            continue
+                        x, y = segs.centres[k]
+                        b = boxes[i]
+                        inside = bool(((x >= b[:, 0]) & (x <= b[:, 2]) & (y >= b[:, 1]) & (y <= b[:, 3])).any()) if len(b) else False
+                        fp_in += inside
+                        fp_out += not inside
+                n_legs = sum(cause.values())
+                width = f" (median width {np.median(low_widths):.3f} m)" if low_widths else ""
+                print(f"  positive_{held}: {n_legs} annotated legs, {int(sum(r.sum() for r in on_room))} of them on the room; "
+                      + ", ".join(f"{k} {v}" for k, v in cause.items()) + width
+                      + f"; false legs {fp_in + fp_out}: {fp_in} in gap boxes, {fp_out} outside")
+    finally:
+        training.LEG_SCAN_VARIANTS = saved
 
 
 def hog() -> None:
@@ -260,9 +333,16 @@ def sim() -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", default="legs,hog,nuscenes,sim")
+    parser.add_argument("--only", default="legs,hog,nuscenes,sim",
+                        help="comma-separated sections: legs, leg-misses, hog, nuscenes, sim")
+    parser.add_argument("--leg-threshold", type=float, default=0.5, help="leg-misses: the forest's threshold")
+    parser.add_argument("--leg-variants", choices=("current", "before-0.6"), default="current",
+                        help="leg-misses: training scan copies (before-0.6: without the 0.6 copy)")
     args = parser.parse_args()
     for name in args.only.split(","):
+        if name.strip() == "leg-misses":
+            leg_misses(args.leg_threshold, args.leg_variants)
+            continue
         {"legs": legs, "hog": hog, "nuscenes": nuscenes, "sim": sim}[name.strip()]()
 
 
