@@ -553,3 +553,28 @@ def test_nid_compiled_integration_matches_numpy():
     for f, s in zip(fast, slow):
         np.testing.assert_allclose(f, s, atol=1e-12)
     assert (np.linalg.norm(np.diff(fast[0], axis=2), axis=-1) <= 2.0 * 0.1 + 1e-12).all()  # speed cap
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_w1_bounds_bracket_the_exact_value(compiled, monkeypatch):
+    # The Jensen lower bound and the proportional-plan upper bound that prune the exact W1 hold
+    # for every touched pedestrian-candidate (compiled kernel and numpy path), and the sample
+    # distances agree between the two paths.
+    crowd = _random_scene(11, n=8, extent=(3.0, 2.0))
+    nid = _nid(crowd, m=12, seed=3)
+    cfg = IDPConfig(wasserstein="exact")
+    model = idp.build_peer_model(nid=nid, config=cfg)
+    tid = idp.solve_tid(model, robot=_costs(nid, _fan(6), crowd.aware, cfg))
+    if not compiled:
+        monkeypatch.setattr(idp, "_numba", None)
+    dist = idp.sample_distances(nid)
+    direct = np.linalg.norm(nid.samples[:, :, None] - nid.samples[:, None, :], axis=-1).mean(axis=-1)
+    np.testing.assert_allclose(dist, direct, rtol=1e-5, atol=1e-9)
+    kk, ii = np.nonzero(tid.touched)
+    assert kk.size > 5
+    p = np.exp(model.pid_logw) / np.exp(model.pid_logw).sum(1, keepdims=True)
+    q = np.exp(tid.logw) / np.exp(tid.logw).sum(2, keepdims=True)
+    lower, upper = idp._w1_bounds(nid, q, p, kk, ii, dist)
+    exact = np.array([idp.exact_w1(q[k, i], p[i], dist[i]) for k, i in zip(kk, ii)])
+    assert (lower <= exact + 1e-7).all() and (exact <= upper + 1e-7).all()
+    assert (upper - lower).max() > 1e-4  # the bounds are not trivially equal

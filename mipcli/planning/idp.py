@@ -473,6 +473,64 @@ if _numba is not None:
                         live[b] = False
         return logw, act, rounds, converged
 
+    @_numba.njit(cache=True, fastmath=True)
+    def _sample_distances_kernel(sx, sy, rows, out):  # pragma: no cover - compiled
+        # out[i] = mean_k |tau_iy(t_k) - tau_iz(t_k)| for the pedestrians i in rows.
+        m = sx.shape[1]
+        T = sx.shape[2]
+        for r in range(rows.size):
+            i = rows[r]
+            for y in range(m):
+                out[i, y, y] = 0.0
+                for z in range(y + 1, m):
+                    acc = 0.0
+                    for t in range(T):
+                        dx = sx[i, y, t] - sx[i, z, t]
+                        dy = sy[i, y, t] - sy[i, z, t]
+                        acc += np.sqrt(dx * dx + dy * dy)
+                    out[i, y, z] = acc / T
+                    out[i, z, y] = acc / T
+
+    @_numba.njit(cache=True, fastmath=True)
+    def _w1_bounds_kernel(q, p, sx, sy, kk, ii, dist, exact):  # pragma: no cover - compiled
+        # For the entries (kk, ii): the lower bound mean_k |sum_y (q - p)_y tau_iy(t_k)| and, with
+        # exact, the upper bound sum_yz (q - p)+_y (p - q)+_z dist_i[y, z] / TV(p, q).
+        m = sx.shape[1]
+        T = sx.shape[2]
+        lower = np.zeros(kk.size)
+        upper = np.zeros(kk.size)
+        diff = np.empty(m)
+        for e in range(kk.size):
+            k = kk[e]
+            i = ii[e]
+            tv = 0.0
+            for y in range(m):
+                diff[y] = q[k, i, y] - p[i, y]
+                tv += abs(diff[y])
+            tv *= 0.5
+            acc = 0.0
+            for t in range(T):
+                ax = 0.0
+                ay = 0.0
+                for y in range(m):
+                    ax += diff[y] * sx[i, y, t]
+                    ay += diff[y] * sy[i, y, t]
+                acc += np.sqrt(ax * ax + ay * ay)
+            lower[e] = acc / T
+            if exact and tv > 0.0:
+                # The plan that sends each excess unit to the deficits in proportion to their
+                # size is feasible, so its cost bounds W1 from above.
+                plan = 0.0
+                for y in range(m):
+                    if diff[y] > 0.0:
+                        row = 0.0
+                        for z in range(m):
+                            if diff[z] < 0.0:
+                                row -= diff[z] * dist[i, y, z]
+                        plan += diff[y] * row
+                upper[e] = plan / tv
+        return lower, upper
+
 
 def pairwise_psi(*, nid: NIDSamples, pairs: np.ndarray, config: IDPConfig, use_numba: bool | None = None,
                  dtype=np.float64, with_row_max: bool = False):
@@ -612,10 +670,18 @@ def robot_costs(nid: NIDSamples, robot_xy: np.ndarray, *, config: IDPConfig, thr
     return out
 
 
-def sample_distances(nid: NIDSamples) -> np.ndarray:
-    """(n, m, m) d(tau_iy, tau_iz) = mean_k |tau_iy(t_k) - tau_iz(t_k)|, m."""
-    s = nid.samples
-    return distance(s[:, :, None], s[:, None, :]).mean(axis=-1)
+def sample_distances(nid: NIDSamples, rows: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:
+    """(n, m, m) d(tau_iy, tau_iz) = mean_k |tau_iy(t_k) - tau_iz(t_k)|, m, for the pedestrians
+    ``rows`` (default all) written into ``out`` (default a new zero array)."""
+    rows = np.arange(nid.n) if rows is None else np.asarray(rows, dtype=np.int64).reshape(-1)
+    out = np.zeros((nid.n, nid.m, nid.m)) if out is None else out
+    if _numba is not None:
+        sx, sy = nid.split_xy()
+        _sample_distances_kernel(sx, sy, rows, out)
+        return out
+    s = nid.samples[rows]
+    out[rows] = distance(s[:, :, None], s[:, None, :]).mean(axis=-1)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -927,6 +993,7 @@ class PeerModel:
     pid_rounds: np.ndarray
     pid_converged: np.ndarray
     distances: np.ndarray | None = None
+    _have_distances: np.ndarray | None = None
     fields: dict[int, np.ndarray] = field(default_factory=dict)
 
     def group_field(self, g: int) -> np.ndarray:
@@ -935,9 +1002,16 @@ class PeerModel:
             self.fields[g] = pid_field(self.groups[g], self.pid_logw[self.groups[g].members])
         return self.fields[g]
 
-    def sample_distances(self) -> np.ndarray:
+    def sample_distances(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """(n, m, m) :func:`sample_distances`, filled for ``rows`` (default all) on first use."""
         if self.distances is None:
-            self.distances = sample_distances(self.nid)
+            self.distances = np.zeros((self.nid.n, self.nid.m, self.nid.m))
+            self._have_distances = np.zeros(self.nid.n, dtype=bool)
+        need = np.arange(self.nid.n) if rows is None else np.unique(np.asarray(rows, dtype=np.int64))
+        need = need[~self._have_distances[need]]
+        if need.size:
+            sample_distances(self.nid, need, self.distances)
+            self._have_distances[need] = True
         return self.distances
 
     def pid_group_stats(self) -> dict[str, np.ndarray]:
@@ -1098,8 +1172,8 @@ def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
     """Per-pedestrian W_i (K, n) and the TID argmax sample index (K, n).
 
     Untouched pedestrians have W = 0 exactly. With ``mode = "exact"`` and ``only_max``, a
-    pedestrian's exact W1 is computed only while its upper bound (TV(p, q) times the largest cost
-    between the excess and deficit supports) can still exceed the largest W or lower bound
+    pedestrian's exact W1 is computed only while its upper bound (the cost of moving each excess
+    unit, q > p, to the deficits, p > q, in proportion to their size) can still exceed the largest W or lower bound
     (mean_k |E_q tau(t_k) - E_p tau(t_k)|) found so far; the skipped entries hold their lower
     bound, so max_i W_i, the IDP, is exact.
     """
@@ -1123,24 +1197,19 @@ def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
         return W, a_tid
     if mode not in ("exact", "mean"):
         raise ValueError(f"unknown Wasserstein mode {mode!r}")
-    dist = model.sample_distances() if mode == "exact" else None
+    kk, ii = np.nonzero(tid.touched)
+    dist = model.sample_distances(ii) if mode == "exact" else None
     p = np.exp(model.pid_logw - model.pid_logw.max(axis=1, keepdims=True))
     p /= p.sum(axis=1, keepdims=True)
     q = np.exp(tid.logw - tid.logw.max(axis=2, keepdims=True))
     q /= q.sum(axis=2, keepdims=True)
-    diff = q - p[None]  # (K, n, m)
-    tv = 0.5 * np.abs(diff).sum(axis=2)
     # Upper bound: keep the common mass, move the excess (q > p) onto the deficit (p > q), each unit
     # at most the largest cost between the two supports. Lower bound (Jensen):
-    # W1 >= mean_k |E_q[tau(t_k)] - E_p[tau(t_k)]|.
-    excess, deficit = diff > 0, diff < 0
-    if dist is not None:
-        pair_max = np.where(excess[..., :, None] & deficit[..., None, :], dist[None], 0.0).max(axis=(2, 3))
-        upper = np.where(tid.touched, tv * pair_max, 0.0)
-    T = model.nid.times.size
-    shift = (diff.transpose(1, 0, 2) @ model.nid.samples.reshape(n, -1, T * 2))  # (n, K, T*2)
-    shift = shift.reshape(n, K, T, 2).transpose(1, 0, 2, 3)
-    lower = np.where(tid.touched, np.hypot(shift[..., 0], shift[..., 1]).mean(axis=2), 0.0)
+    # W1 >= mean_k |E_q[tau(t_k)] - E_p[tau(t_k)]|. Both only where the TID was solved.
+    lower, upper = np.zeros((K, n)), np.zeros((K, n))
+    if kk.size:
+        lo, up = _w1_bounds(model.nid, q, p, kk, ii, dist)
+        lower[kk, ii], upper[kk, ii] = lo, up
     if mode == "mean":
         return lower, a_tid
     for k in range(K):
@@ -1156,6 +1225,26 @@ def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
             W[k, i] = exact_w1(q[k, i], p[i], dist[i])
             best = max(best, W[k, i])
     return W, a_tid
+
+
+def _w1_bounds(nid: NIDSamples, q: np.ndarray, p: np.ndarray, kk: np.ndarray, ii: np.ndarray,
+               dist: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Lower (Jensen) and upper (the cost of the plan that moves each excess unit to the deficits
+    in proportion to their size; 0 without ``dist``) bounds of W1(q[kk, ii], p[ii])
+    (:func:`wasserstein`)."""
+    if _numba is not None:
+        sx, sy = nid.split_xy()
+        return _w1_bounds_kernel(q, p, sx, sy, kk.astype(np.int64), ii.astype(np.int64),
+                                 dist if dist is not None else np.zeros((1, 1, 1)), dist is not None)
+    diff = q[kk, ii] - p[ii]  # (P, m)
+    shift = np.einsum("pm,pmtc->ptc", diff, nid.samples[ii])
+    lower = np.hypot(shift[..., 0], shift[..., 1]).mean(axis=1)
+    if dist is None:
+        return lower, np.zeros(kk.size)
+    excess, deficit = np.maximum(diff, 0.0), np.maximum(-diff, 0.0)
+    tv = excess.sum(axis=1)
+    plan = np.einsum("py,pyz,pz->p", excess, dist[ii], deficit)
+    return lower, np.where(tv > 0, plan / np.where(tv > 0, tv, 1.0), 0.0)
 
 
 def idp_values(W: np.ndarray, aggregate: str = "max") -> np.ndarray:
