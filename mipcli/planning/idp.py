@@ -1144,27 +1144,51 @@ def tied_argmax(logw: np.ndarray, tolerance: float) -> np.ndarray:
     return np.argmax(logw >= top - tolerance, axis=-1)
 
 
-def exact_w1(a: np.ndarray, b: np.ndarray, cost: np.ndarray) -> float:
-    """Discrete W1 between masses ``a`` and ``b`` (each summing to 1) on a shared support with
-    ground cost ``cost`` (m, m): min_G sum G_yz cost_yz, G >= 0, G 1 = a, G^T 1 = b."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
+def exact_w1(a: np.ndarray, b: np.ndarray, cost: np.ndarray, *, metric: bool = False,
+             backend: str | None = None) -> float:
+    """Discrete W1 between masses ``a`` and ``b`` (each normalised to 1) on a shared support with
+    ground cost ``cost`` (m, m): min_G sum G_yz cost_yz, G >= 0, G 1 = a, G^T 1 = b.
+
+    ``backend``: ``"pot"`` (POT's ``ot.emd2``), ``"ssp"`` (:func:`mipcli.planning.transport.
+    transport_cost`, exact successive shortest paths, compiled with numba) or ``"lp"`` (scipy's
+    HiGHS LP); default POT where it is installed, else ``"ssp"`` (``"lp"`` without numba), so a
+    plain ``pip install .`` computes the same W1. With ``metric`` (``cost`` a metric: zero on
+    the diagonal and the triangle inequality, as the planner's d is) only the difference is
+    transported, W1(a, b) = W1((a - b)+, (b - a)+) (Kantorovich-Rubinstein): the mass both hold
+    stays put, and the problem shrinks to the excess and deficit supports."""
+    a = np.asarray(a, dtype=float).reshape(-1)
+    b = np.asarray(b, dtype=float).reshape(-1)
+    cost = np.asarray(cost, dtype=float)
     a, b = a / a.sum(), b / b.sum()
-    if _ot is not None:
-        return float(_ot.emd2(a, b, np.ascontiguousarray(cost, dtype=float)))
-    m = a.size
-    if np.allclose(a, 1.0 / m) and np.allclose(b, 1.0 / m):
-        from scipy.optimize import linear_sum_assignment
+    if backend is None:
+        from mipcli.planning import transport
 
-        r, c = linear_sum_assignment(cost)
-        return float(cost[r, c].mean())
+        backend = "pot" if _ot is not None else ("ssp" if transport._ssp_compiled is not None else "lp")
+    scale = 1.0
+    if metric:
+        diff = a - b
+        rows, cols = diff > 0, diff < 0
+        scale = float(diff[rows].sum())
+        if scale <= 1e-15:
+            return 0.0
+        a, b, cost = diff[rows] / scale, -diff[cols] / (-diff[cols]).sum(), cost[np.ix_(rows, cols)]
+    if backend == "pot":
+        if _ot is None:
+            raise ValueError("backend 'pot' needs POT (pip install 'mip[ot]')")
+        return scale * float(_ot.emd2(a, b, np.ascontiguousarray(cost)))
+    if backend == "ssp":
+        from mipcli.planning.transport import transport_cost
+
+        return scale * transport_cost(a, b, cost)
+    if backend != "lp":
+        raise ValueError(f"unknown optimal-transport backend {backend!r}")
     from scipy.optimize import linprog
+    from scipy.sparse import csr_matrix, eye, kron, vstack
 
-    rows = np.kron(np.eye(m), np.ones(m))
-    cols = np.kron(np.ones(m), np.eye(m))
-    res = linprog(cost.ravel(), A_eq=np.vstack([rows, cols]), b_eq=np.concatenate([a, b]),
-                  bounds=(0, None), method="highs")
-    return float(res.fun)
+    p, q = a.size, b.size
+    A = vstack([kron(eye(p), csr_matrix(np.ones((1, q)))), kron(csr_matrix(np.ones((1, p))), eye(q))]).tocsr()
+    res = linprog(cost.ravel(), A_eq=A, b_eq=np.concatenate([a, b]), bounds=(0, None), method="highs")
+    return scale * float(res.fun)
 
 
 def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
@@ -1222,7 +1246,7 @@ def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
                 rest = order[pos:]
                 W[k, rest] = lower[k, rest]
                 break
-            W[k, i] = exact_w1(q[k, i], p[i], dist[i])
+            W[k, i] = exact_w1(q[k, i], p[i], dist[i], metric=True)
             best = max(best, W[k, i])
     return W, a_tid
 
