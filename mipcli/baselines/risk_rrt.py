@@ -21,6 +21,11 @@ along it. The executed partial path is the branch to the node maximising
 
 i.e. the trade-off between progress toward the goal and risk of the original paper.
 
+The tree of a cycle is grown by one compiled call (:mod:`mipcli.baselines._risk_rrt_kernels`,
+numba) over preallocated arrays; :meth:`RiskRRTPolicy._grow_numpy` is the same loop in numpy, the
+reference it is tested against and the path taken without numba. Both give the same tree for a
+seed (about 15x apart in CPU time).
+
 Simplifications (docs/baselines.md): the tree is regrown every cycle (seeded by the previously
 chosen branch) instead of being pruned and re-weighted in place, and pedestrian prediction is the
 Gaussian constant-velocity model instead of learnt Gaussian-process motion patterns.
@@ -33,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import i0e
 
+from mipcli.baselines import _risk_rrt_kernels as _kernels
 from mipcli.types import Observation, Trajectory
 
 
@@ -125,6 +131,49 @@ class RiskRRTPolicy:
 
     # -- the planner ----------------------------------------------------------------------------
     def grow(self, obs: Observation) -> dict[str, np.ndarray]:
+        """This cycle's tree: ``states`` (n, 3), ``times``, ``parents`` (-1 at the root), ``logp``
+        (log P_success), ``score`` and ``controls`` (n, 2) of the edge into each node. Compiled
+        (:func:`mipcli.baselines._risk_rrt_kernels.grow_tree`) where numba is present, else
+        :meth:`_grow_numpy`; both consume the generator alike."""
+        if not _kernels.HAVE_NUMBA:
+            return self._grow_numpy(obs)
+        cfg = self.config
+        controls = self._controls(obs)
+        root = np.array([obs.robot.x, obs.robot.y, obs.robot.theta])
+        edge_t = np.linspace(cfg.dt, cfg.edge_time, int(round(cfg.edge_time / cfg.dt)))
+        goal = np.asarray(obs.goal, dtype=float)[:2]
+        local_ends = np.stack([self._arc(np.zeros(3), c, edge_t)[-1] for c in controls])  # (C, 3)
+        previous = np.zeros((0, 2)) if self._previous is None else np.ascontiguousarray(self._previous, dtype=float)
+        size = max(cfg.nodes, 1 + len(previous))
+        states, times, parents = np.zeros((size, 3)), np.zeros(size), np.full(size, -1, dtype=np.int64)
+        logp, length, ctrl = np.zeros(size), np.zeros(size), np.zeros((size, 2))
+        states[0] = root
+        lo = np.minimum(root[:2], goal) - cfg.sample_radius
+        hi = np.maximum(root[:2], goal) + cfg.sample_radius
+        # At most 4 nodes attempts of 3 doubles each; the generator then advances by those used only.
+        before = self._rng.bit_generator.state
+        draws = self._rng.random(12 * cfg.nodes)
+        crowd = obs.crowd
+        d_c = obs.robot_model.radius + crowd.radius + obs.robot_model.safety_margin
+        smap = obs.static_map
+        sdf = np.ascontiguousarray(smap.sdf, dtype=float) if smap is not None else np.zeros((1, 1))
+        origin = np.asarray(smap.origin if smap is not None else (0.0, 0.0), dtype=float)
+        n, used = _kernels.grow_tree(
+            root, goal, np.ascontiguousarray(controls, dtype=float), local_ends, previous, edge_t, float(cfg.edge_time),
+            float(cfg.max_depth_time), int(cfg.nodes), float(cfg.goal_bias), lo, hi, draws,
+            np.ascontiguousarray(crowd.positions, dtype=float), np.ascontiguousarray(crowd.velocities, dtype=float),
+            float(d_c), float(cfg.sigma0), float(cfg.sigma_growth), _GL_NODES, _GL_WEIGHTS, smap is not None, sdf, origin,
+            float(smap.resolution) if smap is not None else 1.0, bool(smap.outside_occupied) if smap is not None else False,
+            float(obs.robot_model.radius), states, times, parents, logp, length, ctrl)
+        self._rng.bit_generator.state = before
+        self._rng.random(used)
+        S = states[:n]
+        score = cfg.risk_weight * logp[:n] - np.linalg.norm(S[:, :2] - goal, axis=1) - cfg.length_weight * length[:n]
+        return {"states": S, "times": times[:n], "parents": parents[:n], "logp": logp[:n], "score": score,
+                "controls": ctrl[:n]}
+
+    def _grow_numpy(self, obs: Observation) -> dict[str, np.ndarray]:
+        """:meth:`grow` in numpy, one node at a time (the reference of the compiled kernel)."""
         cfg = self.config
         controls = self._controls(obs)
         root = np.array([obs.robot.x, obs.robot.y, obs.robot.theta])
