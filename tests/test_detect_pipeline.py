@@ -71,9 +71,13 @@ def write_log(path, *, frames=5, cloud_fn=None, scan=True, image_encoding="bgr8"
 def _run(path, tmp_path, **kw):
     warnings = []
     out = tmp_path / "out.mcap"
-    det = PedestrianDetector(DetectConfig(), lidar_classifier=_trained_classifier(), leg_classifier=_leg_clf())
+    # These logs have 5 frames: the laser background's default warm-up (8 scans) would leave the
+    # laser nothing to detect in; 3 keeps two frames of legs.
+    config = DetectConfig()
+    config.laser.min_history = 3
+    det = PedestrianDetector(config, lidar_classifier=_trained_classifier(), leg_classifier=_leg_clf())
     with open_log(path) as reader, LogWriter.derived(out, reader, command="detect", replaces=["/mip/detections"]) as writer:
-        summary = pipeline.run(reader, writer, config=DetectConfig(), warn=warnings.append, detector=det, **kw)
+        summary = pipeline.run(reader, writer, config=config, warn=warnings.append, detector=det, **kw)
     return summary, warnings, out
 
 

@@ -188,3 +188,34 @@ def test_leg_forest_trained_without_positive_2_finds_its_thin_legs(shared_data, 
     assert raw.tp + raw.fn == 116 and fixed.tp + fixed.fn == 113
     assert raw.recall >= 0.7
     assert fixed.precision >= 0.8 and fixed.recall >= 0.7 and fixed.fp / len(frames) <= 0.3
+
+
+def test_a_planted_foot_is_not_static_but_a_chair_is():
+    """Nothing returns behind either (beyond the laser's range), so their places are never seen
+    free: a foot planted for 5 scans (a stance phase at 7.5 Hz) before the next step is not static
+    with the default min_history (8 scans) but was with 3; a chair there all along is static
+    once the warm-up is over."""
+    def scan_at(k):
+        foot = (2.0 + 0.5 * (k // 5), 0.6)  # steps every 5 scans
+        scan = leg_scan(legs=[foot, (2.5, -1.0)], leg_radius=0.06, wall_x=40.0)
+        scan.ranges[scan.ranges > 7.0] = np.nan  # no return from the room behind
+        return scan, foot
+
+    def flags(config):
+        bg, out = StaticBackground(config), []
+        for k in range(20):
+            scan, foot = scan_at(k)
+            segs = segment_scan(scan, config=config)
+            static = bg.static(scan, segs)
+            d = np.hypot(segs.centres[:, None, 0] - np.array([foot[0], 2.5])[None, :],
+                         segs.centres[:, None, 1] - np.array([foot[1], -1.0])[None, :])
+            out.append((static[d[:, 0].argmin()], static[d[:, 1].argmin()]))
+        return np.array(out).T
+
+    cfg = LegConfig()
+    foot, chair = flags(cfg)
+    assert cfg.min_history == 8
+    assert not foot[cfg.min_history:].any() and chair[cfg.min_history:].all()
+    foot3, chair3 = flags(LegConfig(min_history=3))
+    # With 3, each stance's 4th and 5th scans are static (after the warm-up).
+    assert foot3[[8, 9, 13, 14, 18, 19]].all() and not foot3[[5, 6, 7, 10, 11, 12]].any()

@@ -45,8 +45,9 @@ class LegConfig:
     (no reading, or something closer in front). The segment is static, and no leg, when at least
     ``static_fraction`` of the scans that saw its place saw it occupied, and at least
     ``min_history`` did (``history`` = 0: off): furniture and walls stay, walking legs do not.
-    With ``wait_for_background`` a laser gives no legs before it has ``min_history`` scans (0.4 s
-    at 7.5 Hz): until then furniture cannot be told from legs.
+    With ``wait_for_background`` a laser gives no legs before it has ``min_history`` scans (1.1 s
+    at 7.5 Hz): until then furniture cannot be told from legs. ``min_history`` should span more
+    than a stance phase (a walking foot rests ~0.6 s): scale it with the scan rate.
     Someone standing still for most of ``history`` scans (8 s at 7.5 Hz) is static too and left
     to the other sensors; on a moving laser little is static and the classifier decides alone.
     """
@@ -64,7 +65,9 @@ class LegConfig:
     single_leg_factor: float = 0.8
     euclidean: bool = True
     history: int = 60
-    min_history: int = 3
+    # 8 scans = 1.1 s at the leg_tracker lasers' 7.5 Hz; chosen on the pooled held-out folds (F1
+    # 0.862 at 3, 0.882 at 5, 0.885 at 8, 0.884 at 10; docs/perception.md).
+    min_history: int = 8
     wait_for_background: bool = True
     static_tolerance: float = 0.1
     static_fraction: float = 0.8

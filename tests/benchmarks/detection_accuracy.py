@@ -3,6 +3,7 @@ docs/perception.md).
 
     python tests/benchmarks/detection_accuracy.py [--only legs,hog,nuscenes,sim]
     python tests/benchmarks/detection_accuracy.py --only leg-misses [--leg-threshold 0.5] [--leg-variants before-0.6]
+        [--leg-min-history 3]
 
 - ``legs``: leave-one-bag-out over the annotated leg_tracker bags (positive_1, positive_2, the
   rear laser's positive_7): the leg forest trained by ``mip detect --train`` on the other two and
@@ -127,7 +128,7 @@ def legs() -> None:
               f"   corrected: P {g.precision:.3f} R {g.recall:.3f} false legs / scan {g.fp / scans:.2f}")
 
 
-def leg_misses(threshold: float = 0.5, variants: str = "current") -> None:
+def leg_misses(threshold: float = 0.5, variants: str = "current", min_history: int | None = None) -> None:
     """Why each held-out fold misses: every annotated leg and every false leg of the leave-one-out
     runs, by cause. ``variants`` "before-0.6" trains with the scan copies used before the 0.6 copy
     was added (the run the diagnosis of docs/perception.md describes)."""
@@ -144,7 +145,8 @@ def leg_misses(threshold: float = 0.5, variants: str = "current") -> None:
     if variants == "before-0.6":
         training.LEG_SCAN_VARIANTS = tuple(v for v in saved if v != (0.6, 1))
     positives = {k: bags / f"leg_tracker_positive_{k}_extracted.bag" for k in (1, 2, 7)}
-    print(f"leg-misses: threshold {threshold}, scan copies {training.LEG_SCAN_VARIANTS}; an annotated leg is found when a")
+    print(f"leg-misses: threshold {threshold}, min_history {min_history or LegConfig().min_history}, scan copies {training.LEG_SCAN_VARIANTS};")
+    print("  an annotated leg is found when a")
     print("  detection is within 0.15 m (not one-to-one: up to a few more than the TP of 'legs'); otherwise by cause: no segment within 0.15 m, the forest below the threshold")
     print("  (median width of those segments), static with a confident forest, or the background's warm-up;")
     print("  false legs: inside a box of tests/data/leg_annotation_gaps.csv or not; annotations on the room")
@@ -157,7 +159,7 @@ def leg_misses(threshold: float = 0.5, variants: str = "current") -> None:
                      "-o", str(model), "--quiet"])
                 clf, frames = PersonClassifier.load(model), _bag_frames(path)
                 on_room, boxes = _label_corrections(held, frames)
-                cfg = LegConfig(threshold=threshold)
+                cfg = LegConfig(threshold=threshold) if min_history is None else LegConfig(threshold=threshold, min_history=min_history)
                 bg = StaticBackground(cfg)
                 cause = {"found": 0, "no segment": 0, "low confidence": 0, "static": 0, "warm-up": 0}
                 low_widths, fp_in, fp_out = [], 0, 0
@@ -338,10 +340,11 @@ def main() -> None:
     parser.add_argument("--leg-threshold", type=float, default=0.5, help="leg-misses: the forest's threshold")
     parser.add_argument("--leg-variants", choices=("current", "before-0.6"), default="current",
                         help="leg-misses: training scan copies (before-0.6: without the 0.6 copy)")
+    parser.add_argument("--leg-min-history", type=int, default=None, help="leg-misses: the static background's min_history")
     args = parser.parse_args()
     for name in args.only.split(","):
         if name.strip() == "leg-misses":
-            leg_misses(args.leg_threshold, args.leg_variants)
+            leg_misses(args.leg_threshold, args.leg_variants, args.leg_min_history)
             continue
         {"legs": legs, "hog": hog, "nuscenes": nuscenes, "sim": sim}[name.strip()]()
 
