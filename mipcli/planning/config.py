@@ -104,8 +104,9 @@ class IDPConfig:
     linked pedestrian pair, or after ``max_rounds`` rounds. ``tid_solver``: ``"active"`` starts each
     candidate's TID from the PID and re-solves only the pedestrians whose weights the robot moves
     (an active set grown from the robot-touched ones until the change a neighbour would see is
-    below ``active_tolerance`` in total variation; equal to ``tolerance``, it is the same fixed
-    point up to the tolerance, docs/method.md); ``"full"``
+    below ``active_tolerance`` in total variation; at or below ``tolerance`` it is the same fixed
+    point up to the tolerance; the default, 1e-5, keeps the small disturbances further out that
+    the validity benchmark's ranking needs, docs/method.md); ``"full"``
     re-solves every member of a touched group from the NID. ``wasserstein`` is ``"argmax"`` (the
     paper's deterministic form), ``"exact"`` (discrete W1 by optimal transport) or ``"mean"``
     (mean over the horizon of the distance between the TID's and the PID's expected positions:
@@ -135,7 +136,7 @@ class IDPConfig:
     damping: float = 1.0
     max_rounds: int = 20
     tid_solver: Literal["active", "full"] = "active"
-    active_tolerance: float = 1e-3
+    active_tolerance: float = 1e-5
     wasserstein: WassersteinMode = "argmax"
     aggregate: IDPAggregate = "max"
     tie_tolerance: float = 1e-9

@@ -384,6 +384,37 @@ if _numba is not None:
         return nsel
 
     @_numba.njit(cache=True, fastmath=_GS_MATH)
+    def _grow(which, tol, adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, pair_max, field, base, br0,
+              logw, dw, dnorm, act, sel, part, low, has, grew, gam, new, e, floor, zero):  # pragma: no cover
+        # For the batch entries in which: every inactive member k whose best response to the
+        # active members' weights differs from its best response to the PID weights by TV >= tol
+        # joins the active set (grew[b]).
+        s = act.shape[1]
+        m = part.shape[1]
+        # A member's cost moves by at most delta = sum_o max(Psi_ko) dnorm_o, and its best
+        # response by at most TV (e^(2 delta) - 1) / 2: below tol it cannot join.
+        delta_max = 0.5 * np.log1p(2.0 * tol)
+        for b in range(which.size):
+            grew[b] = False
+        for k in range(s):
+            nsel = _delta_terms(k, False, which, adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, pair_max,
+                                dnorm, delta_max, dw, act, sel, part, low, has, zero)
+            for q in range(nsel):
+                b = sel[q]
+                if not has[b]:
+                    continue
+                for y in range(m):
+                    gam[y] = field[k, y] + base[k, y] + (part[b, y] + low[b, y]) / m
+                _best_response(new, logw[b, k], gam, 1.0, floor, e)
+                tv = 0.0
+                for y in range(m):
+                    tv += abs(e[y] - br0[k, y])
+                if 0.5 * tv / m < tol:
+                    continue
+                act[b, k] = True
+                grew[b] = True
+
+    @_numba.njit(cache=True, fastmath=_GS_MATH)
     def _active_kernel(adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, pair_max, field, base, robot, logw0,
                        br0, max_rounds, tolerance, grow_tolerance, damping, floor, dw, part, low
                        ):  # pragma: no cover - compiled
@@ -409,9 +440,6 @@ if _numba is not None:
         has = np.zeros(B, dtype=np.bool_)
         sel = np.empty(B, dtype=np.int64)
         dnorm = np.zeros((B, s))  # mean_z |w_oz - w0_oz| of each active member
-        # A member's cost moves by at most delta = sum_o max(Psi_ko) dnorm_o, and its best
-        # response by at most TV (e^(2 delta) - 1) / 2: below grow_tolerance it cannot join.
-        delta_max = 0.5 * np.log1p(2.0 * grow_tolerance)
         gam, new, e = np.empty(m), np.empty(m), np.empty(m)
         for b in range(B):
             for a in range(s):
@@ -432,7 +460,7 @@ if _numba is not None:
                 break
             for a in range(s):
                 nsel = _delta_terms(a, True, live, adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, pair_max,
-                                    dnorm, delta_max, dw, act, sel, part, low, has, zero)
+                                    dnorm, 0.0, dw, act, sel, part, low, has, zero)
                 for q in range(nsel):
                     b = sel[q]
                     for y in range(m):
@@ -449,22 +477,8 @@ if _numba is not None:
                     change[b] = max(change[b], 0.5 * tv / m)
             # Grow each set by every other member whose best response the change moves by
             # grow_tolerance or more (each round: the set grows a ring while it converges).
-            for k in range(s):
-                nsel = _delta_terms(k, False, live, adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, pair_max,
-                                    dnorm, delta_max, dw, act, sel, part, low, has, zero)
-                for q in range(nsel):
-                    b = sel[q]
-                    if not has[b]:
-                        continue
-                    for y in range(m):
-                        gam[y] = field[k, y] + base[k, y] + inv_m * (part[b, y] + low[b, y])
-                    _best_response(new, logw[b, k], gam, 1.0, floor, e)
-                    tv = 0.0
-                    for y in range(m):
-                        tv += abs(e[y] - br0[k, y])
-                    if 0.5 * tv / m >= grow_tolerance:
-                        act[b, k] = True
-                        grew[b] = True
+            _grow(live, grow_tolerance, adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, pair_max, field, base,
+                  br0, logw, dw, dnorm, act, sel, part, low, has, grew, gam, new, e, floor, zero)
             for b in range(B):
                 if live[b]:
                     rounds[b] = rnd + 1
@@ -1246,7 +1260,7 @@ def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
                 rest = order[pos:]
                 W[k, rest] = lower[k, rest]
                 break
-            W[k, i] = exact_w1(q[k, i], p[i], dist[i], metric=True)
+            W[k, i] = exact_w1(q[k, i], p[i], dist[i])
             best = max(best, W[k, i])
     return W, a_tid
 
