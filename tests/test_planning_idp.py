@@ -453,17 +453,20 @@ def test_active_tid_equals_full_tid_within_tolerance(seed):
     # PID, only the people the robot moves) and the full TID (every member from the NID) reach
     # the same fixed point: to 1e-6 in total variation at a tight tolerance, to a few times the
     # tolerance at the default one, and the IDP (exact W1) within 1e-3 m.
+    # active_fraction 0: every candidate's set passes it at once, and the whole group is solved
+    # from the PID by the matrix-product solver instead (the same fixed point).
     crowd = _random_scene(seed, n=12, extent=(4.0, 3.0))
     nid = _nid(crowd, m=16, seed=seed)
-    for tol, tv_bound in ((1e-7, 1e-6), (1e-3, 1e-2)):
+    for tol, tv_bound, fraction in ((1e-7, 1e-6, 1.0), (1e-3, 1e-2, 1.0), (1e-7, 1e-6, 0.0)):
         cfg = IDPConfig(precision="float64", tolerance=tol, active_tolerance=tol, max_rounds=2000, epsilon=0.0,
-                        wasserstein="exact")
+                        wasserstein="exact", active_fraction=fraction)
         model = idp.build_peer_model(nid=nid, config=cfg)
         assert len(model.groups) == 1
         costs = _shifted(_costs(nid, _fan(8), crowd.aware, cfg))
         active = idp.solve_tid(model, robot=costs)
         full = idp.solve_tid(model, robot=costs, restricted=False)
         assert active.converged.all() and full.converged.all()
+        assert active.touched.all() or fraction > 0.0  # the whole-group path did run
         assert max(_max_tv(active.logw[k], full.logw[k]) for k in range(8)) < tv_bound
         w_a = idp.idp_values(idp.wasserstein(model, active, only_max=False)[0])
         w_f = idp.idp_values(idp.wasserstein(model, full, only_max=False)[0])

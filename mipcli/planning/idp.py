@@ -416,7 +416,7 @@ if _numba is not None:
 
     @_numba.njit(cache=True, fastmath=_GS_MATH)
     def _active_kernel(adj_ptr, adj_pair, adj_other, adj_first, psi, rows_nz, pair_max, field, base, robot, logw0,
-                       br0, max_rounds, tolerance, grow_tolerance, damping, floor, dw, part, low
+                       br0, max_rounds, tolerance, grow_tolerance, max_active, damping, floor, dw, part, low
                        ):  # pragma: no cover - compiled
         # The active-set TID of solve_group_active (its docstring) for B candidates in lockstep
         # (each one's rounds are its own; the batch shares the reads of psi). Members outside a
@@ -485,6 +485,14 @@ if _numba is not None:
                     if change[b] < tolerance and not grew[b]:
                         converged[b] = True
                         live[b] = False
+                    elif grew[b]:
+                        size = 0
+                        for a in range(s):
+                            size += act[b, a]
+                        if size > max_active:
+                            # Left to the caller's whole-group solve (rounds < 0 says so).
+                            live[b] = False
+                            rounds[b] = -1
         return logw, act, rounds, converged
 
     @_numba.njit(cache=True, fastmath=True)
@@ -937,7 +945,10 @@ def solve_group_active(system: GroupSystem, robot: np.ndarray, config: IDPConfig
     differ by TV >= tolerance. Stop (converged) when the largest TV change over A in a round is
     below ``tolerance`` and no member joined; after ``max_rounds`` rounds (not converged). The result is a fixed point up
     to the tolerance: A at its rounds' stop, everyone else's best response moved by less than the
-    tolerance from the PID's, which was itself one.
+    tolerance from the PID's, which was itself one. A candidate whose set grows past
+    ``config.active_fraction`` of the group is solved for the whole group from the PID by
+    :func:`solve_group` instead (its matrix products are cheaper there; every member then counts as
+    active).
     """
     B, s, m = robot.shape
     pid_logw = np.asarray(pid_logw, dtype=float).reshape(s, m)
@@ -955,12 +966,20 @@ def solve_group_active(system: GroupSystem, robot: np.ndarray, config: IDPConfig
     robot = np.asarray(robot, dtype=float)
     robot = robot - robot.min(axis=2, keepdims=True)
     dtype = system.psi.dtype  # the products in psi's precision (config.precision)
+    max_active = int(np.floor(config.active_fraction * s))
     logw, active, rounds, conv = _active_kernel(*system.kernel_args(), system.pair_max, np.ascontiguousarray(field),
                                                 np.ascontiguousarray(base), np.ascontiguousarray(robot, dtype=float),
                                                 np.ascontiguousarray(pid_logw), br0, int(config.max_rounds),
                                                 float(config.tolerance), float(config.active_tolerance),
-                                                float(config.damping), -700.0, np.zeros((B, s, m), dtype=dtype),
+                                                max_active, float(config.damping), -700.0, np.zeros((B, s, m), dtype=dtype),
                                                 np.zeros((B, m), dtype=dtype), np.zeros((B, m), dtype=dtype))
+    big = np.flatnonzero(rounds < 0)
+    if big.size:
+        # Sets past active_fraction of the group: the whole group from the PID, by the solver of
+        # solve_group (its matrix products beat the active-set loop there), to the same fixed point.
+        whole = solve_group(system, base[None] + robot[big], config, dtype=dtype,
+                            init=np.broadcast_to(pid_logw, (big.size, s, m)))
+        logw[big], rounds[big], conv[big], active[big] = whole.logw, whole.rounds, whole.converged, True
     return ActiveSolution(logw=logw, rounds=rounds, converged=conv, active=active)
 
 
