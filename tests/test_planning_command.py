@@ -73,7 +73,7 @@ def test_cli_plan_show_config_and_goal(tmp_path):
     res = runner.invoke(app, ["plan", "--show-config", "--set", "planner.nid.m=16"])
     assert res.exit_code == 0, res.output
     cfg = tomllib.loads(res.stdout)["planner"]
-    assert cfg["nid"]["m"] == 16 and cfg["idp"]["wasserstein"] == "argmax" and "options" in cfg["fdp"]
+    assert cfg["nid"]["m"] == 16 and cfg["idp"]["wasserstein"] == "exact" and "options" in cfg["fdp"]
     if not FIXTURE.exists():
         pytest.skip("fixtures/nc_small.mcap not built")
     out = tmp_path / "p.mcap"

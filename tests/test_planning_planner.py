@@ -33,10 +33,14 @@ def _straight(obs, speed=0.6, horizon=4.0):
     return Trajectory(t=t, xy=xy, theta=np.zeros(t.size), v=np.full(t.size, speed))
 
 
-def test_head_on_pedestrian_is_passed_on_one_side():
+@pytest.mark.parametrize("form", ["exact", "argmax"])
+def test_head_on_pedestrian_is_passed_on_one_side(form):
+    # With the post-check against the TID argmax (an aware walker's path once they have stepped
+    # aside), exact W1 chose a path 0.39 m from the walker's unreacting path (docs/method.md).
     crowd = _crowd([[8.5, 0.0]], [[-1.0, 0.0]], aware=[True])
     obs = _obs(crowd, v=1.0)
-    decision = Planner(NO_FDP, UNICYCLE).plan(obs)
+    cfg = replace(NO_FDP, idp=replace(NO_FDP.idp, wasserstein=form))
+    decision = Planner(cfg, UNICYCLE).plan(obs)
     assert not decision.fallback
     chosen = decision.trajectory
     ped = np.array([8.5, 0.0]) + np.outer(chosen.t - obs.time, [-1.0, 0.0])
@@ -45,8 +49,8 @@ def test_head_on_pedestrian_is_passed_on_one_side():
     assert gap[k] > UNICYCLE.collision_distance
     assert abs(chosen.xy[k, 1]) > 0.3  # beside them, not through
     assert chosen.xy[-1, 0] > 2.0  # and it made progress
-    idp_straight, _ = score_trajectory(obs, _straight(obs, speed=1.2), NO_FDP)
-    idp_chosen, _ = score_trajectory(obs, chosen, NO_FDP)
+    idp_straight, _ = score_trajectory(obs, _straight(obs, speed=1.2), cfg)
+    idp_chosen, _ = score_trajectory(obs, chosen, cfg)
     assert idp_straight > idp_chosen + 0.05
     row = decision.candidates.iloc[decision.chosen]
     assert row.idp == pytest.approx(idp_chosen, abs=1e-9)

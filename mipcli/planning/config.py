@@ -140,7 +140,7 @@ class IDPConfig:
     tid_solver: Literal["active", "full"] = "active"
     active_tolerance: float = 1e-5
     active_fraction: float = 0.5
-    wasserstein: WassersteinMode = "argmax"
+    wasserstein: WassersteinMode = "exact"
     aggregate: IDPAggregate = "max"
     tie_tolerance: float = 1e-9
     awareness: AwarenessSource = "given"
@@ -186,9 +186,13 @@ class SafetyConfig:
     of every NID sample (``mode = "samples"``), of the constant-velocity means only (``"mean"``)
     or of every disc a pedestrian could reach at ``reach_speed`` m/s (``mode = "reachable"``);
     a contact counts while the robot moves, faster than ``aware_creep_speed`` m/s for pedestrians
-    estimated aware of it (0: at rest for everyone). ``static_margin`` m beyond the robot radius is the
+    estimated aware of it (0: at rest for everyone) when the contact is at least ``aware_creep_after``
+    s ahead (sooner, at rest: they have no time to step aside). ``static_margin`` m beyond the robot radius is the
     clearance to walls over the whole horizon (pre-filter); ``post_check`` collision-checks the
-    scored candidates against the TID argmax trajectories over ``post_check_horizon`` s; with
+    scored candidates over ``post_check_horizon`` s against the pedestrians' robot-absent paths
+    (``post_check_reference = "absent"``: the PID's expected paths, with the same creep rule) or,
+    the former check, their TID argmax trajectories (``"tid"``, PID argmax for the unaware; a TID
+    path has already stepped out of the candidate's way, docs/method.md); with
     ``post_check_closing`` a contact counts only while the robot moves and closes in, as in the
     passive-safety test (without it a stop failed the post-check whenever someone walked past the
     standing robot, and the cycle fell back to braking: docs/method.md, "Closed-loop tuning").
@@ -210,9 +214,11 @@ class SafetyConfig:
     braking_branches: int = 5
     reach_speed: float = 1.5
     aware_creep_speed: float = 0.4
+    aware_creep_after: float = 0.5
     static_margin: float = 0.05
     post_check: bool = True
-    post_check_horizon: float = 2.0
+    post_check_horizon: float = 4.0
+    post_check_reference: Literal["absent", "tid"] = "absent"
     post_check_closing: bool = True
     prefer_no_contact: bool = True
     contact_horizon: float = 2.0

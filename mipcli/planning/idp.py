@@ -1279,7 +1279,7 @@ def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
                 rest = order[pos:]
                 W[k, rest] = lower[k, rest]
                 break
-            W[k, i] = exact_w1(q[k, i], p[i], dist[i])
+            W[k, i] = exact_w1(q[k, i], p[i], dist[i], metric=True)
             best = max(best, W[k, i])
     return W, a_tid
 

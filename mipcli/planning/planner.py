@@ -15,8 +15,10 @@
    + retreat_factor max(|p_T - g| - |p_0 - g|, 0) (m, 0 for ideal progress; :func:`lost_progress`) and
    effort = mean_k (dv_k / (a_max dt))^2 + (dw_k / (w'_max dt))^2 (dimensionless; steering rate
    for Ackermann); the kept candidate's cost times 1 - beta lambda^count.
-7. Post-check against the TID argmax trajectories; the cheapest candidate that passes wins
-   (among those that touch no argmax trajectory at all, standing or not, and do not retreat, when
+7. Post-check against the pedestrians' robot-absent paths (the PID's expected paths, over the
+   horizon, with the passive-safety contact and creep rules); the cheapest candidate that passes wins
+   (among those that touch no TID argmax trajectory nor constant-velocity mean at all, standing or
+   not, and do not retreat, when
    there are any). If
    none survives, the robot brakes (``Decision.fallback``, with the reason in ``notes``).
 
@@ -147,6 +149,14 @@ def lost_progress(d_now: float, d_end: np.ndarray, *, reach: float, retreat_fact
     d_end = np.asarray(d_end, dtype=float)
     ideal = max(d_now - reach, 0.0)
     return np.maximum(d_end - ideal, 0.0) + retreat_factor * np.maximum(d_end - d_now, 0.0)
+
+
+def expected_paths(logw: np.ndarray, samples: np.ndarray) -> np.ndarray:
+    """(n, T, 2) each pedestrian's expected path sum_y w_iy tau_iy / sum_y w_iy (m) under the
+    log weights ``logw`` (n, m) of its samples (n, m, T, 2)."""
+    w = np.exp(logw - logw.max(axis=1, keepdims=True))
+    w /= w.sum(axis=1, keepdims=True)
+    return np.einsum("nm,nmtc->ntc", w, samples)
 
 
 def robot_positions_on_grid(trajectory: Trajectory, t0: float, times: np.ndarray) -> np.ndarray:
@@ -316,6 +326,7 @@ class Planner:
                "ess_min": np.full(K, np.nan), "ess_median": np.full(K, np.nan)}
         pid_stats = None
         argmax = np.zeros((K, nid.n), dtype=np.int64)
+        absent = nid.mean  # (n, T, 2) robot-absent paths: the PID's expected ones once it is solved
         if alive.size:
             sub = cands.subset(alive)
             if cfg.w_idp != 0.0 and nid.n:
@@ -337,6 +348,7 @@ class Planner:
                 # on it to clear its way: the post-check sees their robot-absent (PID) argmax.
                 a_pid = idp_mod.tied_argmax(model.pid_logw, cfg.idp.tie_tolerance)
                 argmax[alive] = np.where(aware[None, :], a_tid, a_pid[None, :])
+                absent = expected_paths(model.pid_logw, nid.samples)
                 lap("wasserstein")
             else:
                 idp[alive] = 0.0
@@ -367,7 +379,18 @@ class Planner:
         if cfg.safety.post_check and alive.size and nid.n:
             check = dict(cands=cands.subset(alive), nid=nid, argmax=argmax[alive], robot=robot,
                          horizon=cfg.safety.post_check_horizon)
-            collide[alive] = safety_mod.post_check_collisions(**check, closing_only=cfg.safety.post_check_closing)
+            if cfg.safety.post_check_reference == "absent":
+                # Against where each person would walk without the robot (the PID's expected path):
+                # a TID path has already stepped out of the candidate's way, so it never meets it.
+                # Aware people may be met by a creeping robot, as in passive safety.
+                creep = safety_mod.creep_limits(nid.times, cfg.safety)
+                still = np.where(aware[:, None], creep[None], 1e-3)
+                collide[alive] = safety_mod.path_contacts(cands=check["cands"], paths=absent[None], robot=robot,
+                                                          positions=nid.positions, times=nid.times,
+                                                          horizon=cfg.safety.post_check_horizon,
+                                                          closing_only=cfg.safety.post_check_closing, still=still)
+            else:
+                collide[alive] = safety_mod.post_check_collisions(**check, closing_only=cfg.safety.post_check_closing)
             touched[alive] = collide[alive]
             if cfg.safety.prefer_no_contact:
                 # Against the TID argmax and the constant-velocity means (people who might not

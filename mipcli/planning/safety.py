@@ -13,14 +13,20 @@
   ``mode = "mean"``: against the constant-velocity mean (sample 0) only, the least conservative.
   As passive safety asks (the robot is at rest whenever a collision happens), a contact counts
   only while the robot moves (speed > 1e-3 m/s; for pedestrians estimated aware of the robot,
-  speed > ``aware_creep_speed``: they can step round a creeping robot as round a standing one), the distance is closing (smaller than at the
+  speed > ``aware_creep_speed`` for contacts ``aware_creep_after`` s or more ahead: they can step
+  round a creeping robot as round a standing one), the distance is closing (smaller than at the
   step before), and the first such contact (per sample) is the robot's doing: its own step heads
   toward the person, (r_t - r_{t-1}) . (p_t - r_{t-1}) > 0. A robot that has stopped, drives away
   from someone already too close, or is caught up with from behind while driving on, is not
   colliding (stopping would not avoid the last either).
 - Post-check: a scored candidate collides when, within ``post_check_horizon``, it comes within the
-  collision distance of a pedestrian's TID argmax trajectory for that candidate, with the same
-  moving-and-closing rule (``post_check_closing``, default on).
+  collision distance of a pedestrian's predicted path (:func:`path_contacts`; the planner passes the
+  robot-absent PID expected paths, or with ``post_check_reference = "tid"`` the TID argmax samples,
+  :func:`post_check_collisions`), with the same moving-and-closing rule (``post_check_closing``,
+  default on) and, against the robot-absent paths, the same creep rule for aware people.
+- Creep rule (:func:`creep_limits`): toward people estimated aware, "moving" means faster than
+  ``aware_creep_speed`` only for contacts at least ``aware_creep_after`` s ahead; sooner, above
+  1e-3 m/s (at rest), as for everyone else.
 """
 
 from __future__ import annotations
@@ -195,16 +201,28 @@ def passive_safe(*, cands: CandidateSet, robot: RobotModel, config: SafetyConfig
         # At rest (above 1e-3 m/s counts as moving) for people who may not react; creeping (up to
         # aware_creep_speed) for people who see the robot and can step round it as round a
         # standing one (the "passive friendly" reading: docs/method.md, "Passive safety").
-        groups = [(~aware, 1e-3)]
+        # Only once they have had aware_creep_after s to step aside: a contact sooner finds them
+        # where they are going now (a walker who has just noticed the robot 1 m away cannot clear it).
+        dt = float(cands.times[1] - cands.times[0]) if cands.times.size > 1 else 0.1
+        creep = creep_limits(dt * np.arange(1, ts + S + 1), config)
+        groups = [(~aware, np.full(ts + S, 1e-3))]
         if config.aware_creep_speed > 0.0:
-            groups.append((aware, max(config.aware_creep_speed, 1e-3)))
+            groups.append((aware, creep))
         else:
-            groups = [(np.ones(nid.n, dtype=bool), 1e-3)]
+            groups = [(np.ones(nid.n, dtype=bool), np.full(ts + S, 1e-3))]
         for who, still in groups:
             if who.any():
-                ok &= _people_clear(nid=_people(nid, who), paths=paths, start=start, moving=speed > still,
+                ok &= _people_clear(nid=_people(nid, who), paths=paths, start=start, moving=speed > still[None],
                                     robot=robot, config=config)
     return ok.reshape(K, B).any(axis=1)
+
+
+def creep_limits(times: np.ndarray, config: SafetyConfig) -> np.ndarray:
+    """Speed (m/s) above which the robot counts as moving at a contact with someone aware of it,
+    at each of ``times`` (s from now): ``aware_creep_speed`` from ``aware_creep_after`` s on, at
+    rest (1e-3) before."""
+    times = np.asarray(times, dtype=float)
+    return np.where(times >= config.aware_creep_after - 1e-9, max(config.aware_creep_speed, 1e-3), 1e-3)
 
 
 def _people_clear(*, nid: NIDSamples, paths: np.ndarray, start: np.ndarray, moving: np.ndarray, robot: RobotModel,
@@ -227,28 +245,51 @@ def _people_clear(*, nid: NIDSamples, paths: np.ndarray, start: np.ndarray, movi
     return ok
 
 
-def post_check_collisions(*, cands: CandidateSet, nid: NIDSamples, argmax: np.ndarray, robot: RobotModel,
-                          horizon: float, closing_only: bool = True) -> np.ndarray:
-    """(K,) bool: candidate k comes within the collision distance of some pedestrian's TID argmax
-    sample ``argmax[k, i]`` within ``horizon`` s; with ``closing_only`` (default) a contact counts
-    only while the robot moves and the distance is closing, as in :func:`passive_safe` (a robot
-    standing still, or driving away from someone already close, is not colliding)."""
+def path_contacts(*, cands: CandidateSet, paths: np.ndarray, positions: np.ndarray, robot: RobotModel,
+                  horizon: float, times: np.ndarray, closing_only: bool = True,
+                  still: np.ndarray | None = None) -> np.ndarray:
+    """(K,) bool: candidate k comes within the collision distance of pedestrian i's predicted path
+    ``paths`` ((K or 1), n, L, 2 on ``times``, from ``positions`` (n, 2) now) within ``horizon`` s.
+    With ``closing_only`` a contact counts only while the robot moves faster than ``still`` m/s
+    ((n,) per pedestrian or (n, L) per pedestrian and step; default 1e-3 for everyone: at rest), the gap closes and the first such contact is the robot's
+    doing, as in :func:`passive_safe`."""
     K = len(cands)
-    if K == 0 or nid.n == 0:
+    n = positions.shape[0]
+    if K == 0 or n == 0:
         return np.zeros(K, dtype=bool)
-    steps = int(np.searchsorted(nid.times, horizon + 1e-9))
-    steps = max(1, min(steps, nid.times.size, cands.xy.shape[1] - 1))
-    ped = nid.samples[np.arange(nid.n)[None, :], argmax][:, :, :steps]  # (K, n, steps, 2)
+    steps = int(np.searchsorted(times, horizon + 1e-9))
+    steps = max(1, min(steps, times.size, cands.xy.shape[1] - 1))
+    ped = paths[:, :, :steps]
     rob = cands.xy[:, 1:steps + 1]
-    d = distance(ped, rob[:, None])
+    d = distance(ped, rob[:, None])  # (K, n, steps)
     if not closing_only:
         return (d < robot.collision_distance).any(axis=(1, 2))
-    # The passive-safety contact rule: only while the robot moves and the gap closes.
-    d0 = distance(nid.positions[None], cands.xy[:, None, 0])[:, :, None]  # (K, n, 1)
-    prev = np.concatenate([d0, d[:, :, :-1]], axis=2)
-    moving = np.maximum(np.abs(cands.v[:, :steps]), np.abs(cands.v[:, 1:steps + 1])) > 1e-3
-    event = (d < robot.collision_distance) & (d < prev) & moving[:, None]
+    d0 = distance(positions[None], cands.xy[:, None, 0])[:, :, None]  # (K, n, 1)
+    prev = np.concatenate([np.broadcast_to(d0, d.shape[:2] + (1,)), d[:, :, :-1]], axis=2)
+    speed = np.maximum(np.abs(cands.v[:, :steps]), np.abs(cands.v[:, 1:steps + 1]))  # (K, steps)
+    if still is None:
+        limit = np.full((n, steps), 1e-3)
+    else:  # per pedestrian (n,) or per pedestrian and step (n, >= steps)
+        limit = np.asarray(still, dtype=float)
+        limit = np.broadcast_to(limit[:, None] if limit.ndim == 1 else limit[:, :steps], (n, steps))
+    moving = speed[:, None, :] > np.maximum(limit, 1e-3)[None]
+    event = (d < robot.collision_distance) & (d < prev) & moving
     return _first_event_toward(event, _toward(rob[:, None], cands.xy[:, None, 0], ped)).any(axis=1)
 
 
-__all__ = ["static_clear", "passive_safe", "braking_branches", "closing_contacts", "post_check_collisions"]
+def post_check_collisions(*, cands: CandidateSet, nid: NIDSamples, argmax: np.ndarray, robot: RobotModel,
+                          horizon: float, closing_only: bool = True, still: np.ndarray | None = None) -> np.ndarray:
+    """(K,) bool: candidate k comes within the collision distance of some pedestrian's NID sample
+    ``argmax[k, i]`` (the TID or PID argmax) within ``horizon`` s; with ``closing_only`` (default)
+    a contact counts only while the robot moves (faster than ``still``, default at rest) and the
+    distance is closing, as in :func:`passive_safe` (a robot standing still, or driving away from
+    someone already close, is not colliding). See :func:`path_contacts`."""
+    if len(cands) == 0 or nid.n == 0:
+        return np.zeros(len(cands), dtype=bool)
+    ped = nid.samples[np.arange(nid.n)[None, :], argmax]  # (K, n, T, 2)
+    return path_contacts(cands=cands, paths=ped, positions=nid.positions, robot=robot, horizon=horizon,
+                         times=nid.times, closing_only=closing_only, still=still)
+
+
+__all__ = ["static_clear", "passive_safe", "braking_branches", "closing_contacts", "post_check_collisions",
+           "path_contacts", "creep_limits"]
