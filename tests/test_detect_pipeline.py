@@ -71,10 +71,10 @@ def write_log(path, *, frames=5, cloud_fn=None, scan=True, image_encoding="bgr8"
 def _run(path, tmp_path, **kw):
     warnings = []
     out = tmp_path / "out.mcap"
-    # These logs have 5 frames: the laser background's default warm-up (8 scans) would leave the
-    # laser nothing to detect in; 3 keeps two frames of legs.
+    # These logs have 5 frames: the laser background's default warm-up (1 s) would leave the
+    # laser nothing to detect in; 3 scans keep two frames of legs.
     config = DetectConfig()
-    config.laser.min_history = 3
+    config.laser.min_static_time = 0.0
     det = PedestrianDetector(config, lidar_classifier=_trained_classifier(), leg_classifier=_leg_clf())
     with open_log(path) as reader, LogWriter.derived(out, reader, command="detect", replaces=["/mip/detections"]) as writer:
         summary = pipeline.run(reader, writer, config=config, warn=warnings.append, detector=det, **kw)

@@ -54,10 +54,10 @@ def test_leg_classifier_retrained_on_a_simulator_log(tmp_path):
     model = tmp_path / "legs.npz"
     assert main(["detect", "--train", str(sim), "--sensor", "laser", "-o", str(model), "--quiet"]) == 0
     out = tmp_path / "det.mcap"
-    # The fixture is 4 s long: the background's default 8-scan warm-up (0.8 s) would be a fifth
-    # of it; 3 scans, as when this figure was set, so that the test measures the classifier.
+    # The fixture is 4 s long: the background's default 1 s warm-up would be a quarter of it; 3
+    # scans, as when this figure was set, so that the test measures the classifier.
     assert main(["detect", str(FIXTURE), "-o", str(out), "--laser-model", str(model), "--quiet",
-                 "--set", "detect.laser.min_history=3"]) == 0
+                 "--set", "detect.laser.min_static_time=0"]) == 0
     _, precision, recall = _score(out, 4)
     assert precision > 0.9 and recall > 0.75
 

@@ -193,12 +193,13 @@ def test_leg_forest_trained_without_positive_2_finds_its_thin_legs(shared_data, 
 def test_a_planted_foot_is_not_static_but_a_chair_is():
     """Nothing returns behind either (beyond the laser's range), so their places are never seen
     free: a foot planted for 5 scans (a stance phase at 7.5 Hz) before the next step is not static
-    with the default min_history (8 scans) but was with 3; a chair there all along is static
-    once the warm-up is over."""
+    with the default min_static_time (1 s = 8 scans at 7.5 Hz) but was with 3 scans; a chair there
+    all along is static once the warm-up is over."""
     def scan_at(k):
         foot = (2.0 + 0.5 * (k // 5), 0.6)  # steps every 5 scans
         scan = leg_scan(legs=[foot, (2.5, -1.0)], leg_radius=0.06, wall_x=40.0)
         scan.ranges[scan.ranges > 7.0] = np.nan  # no return from the room behind
+        scan.scan_time = 1 / 7.5
         return scan, foot
 
     def flags(config):
@@ -213,9 +214,27 @@ def test_a_planted_foot_is_not_static_but_a_chair_is():
         return np.array(out).T
 
     cfg = LegConfig()
+    assert StaticBackground(cfg).required_scans(scan_at(0)[0]) == 8
     foot, chair = flags(cfg)
-    assert cfg.min_history == 8
-    assert not foot[cfg.min_history:].any() and chair[cfg.min_history:].all()
-    foot3, chair3 = flags(LegConfig(min_history=3))
+    assert not foot[8:].any() and chair[8:].all()
+    foot3, chair3 = flags(LegConfig(min_static_time=0.0))
     # With 3, each stance's 4th and 5th scans are static (after the warm-up).
     assert foot3[[8, 9, 13, 14, 18, 19]].all() and not foot3[[5, 6, 7, 10, 11, 12]].any()
+
+
+def test_required_scans_follow_the_laser_period():
+    """min_static_time in scans: from scan_time, else from the stamps, else min_history alone."""
+    cfg = LegConfig()  # 1 s, at least 3 scans
+    bg = StaticBackground(cfg)
+    scan = leg_scan()
+    assert bg.required_scans(scan) == 3  # no period known yet
+    for rate in (7.5, 10.0, 40.0):
+        scan.scan_time = 1 / rate
+        assert bg.required_scans(scan) == int(np.ceil(rate))
+    scan.scan_time = 0.0
+    for k in range(5):  # stamps 0.05 s apart: 20 Hz
+        s = leg_scan()
+        s.t = 10.0 + 0.05 * k
+        bg.static(s, segment_scan(s))
+    assert bg.required_scans(scan) == 20
+    assert StaticBackground(LegConfig(min_static_time=0.0)).required_scans(scan) == 3

@@ -44,10 +44,10 @@ class LegConfig:
     within ``static_tolerance`` m of their present range), free (they read farther) or neither
     (no reading, or something closer in front). The segment is static, and no leg, when at least
     ``static_fraction`` of the scans that saw its place saw it occupied, and at least
-    ``min_history`` did (``history`` = 0: off): furniture and walls stay, walking legs do not.
-    With ``wait_for_background`` a laser gives no legs before it has ``min_history`` scans (1.1 s
-    at 7.5 Hz): until then furniture cannot be told from legs. ``min_history`` should span more
-    than a stance phase (a walking foot rests ~0.6 s): scale it with the scan rate.
+    ``min_history`` did and enough to span ``min_static_time`` s (``history`` = 0: off):
+    furniture and walls stay, walking legs do not -- the time spans more than a stance phase (a
+    walking foot rests ~0.6 s). With ``wait_for_background`` a laser gives no legs before it has
+    that many scans (1 s): until then furniture cannot be told from legs.
     Someone standing still for most of ``history`` scans (8 s at 7.5 Hz) is static too and left
     to the other sensors; on a moving laser little is static and the classifier decides alone.
     """
@@ -65,9 +65,11 @@ class LegConfig:
     single_leg_factor: float = 0.8
     euclidean: bool = True
     history: int = 60
-    # 8 scans = 1.1 s at the leg_tracker lasers' 7.5 Hz; chosen on the pooled held-out folds (F1
-    # 0.862 at 3, 0.882 at 5, 0.885 at 8, 0.884 at 10; docs/perception.md).
-    min_history: int = 8
+    min_history: int = 3
+    # 1 s = 8 scans at the leg_tracker lasers' 7.5 Hz, chosen on the pooled held-out folds (F1
+    # 0.862 at 3 scans, 0.882 at 5, 0.885 at 8, 0.884 at 10; docs/perception.md); in seconds so
+    # that a faster laser also waits out a stance phase.
+    min_static_time: float = 1.0
     wait_for_background: bool = True
     static_tolerance: float = 0.1
     static_fraction: float = 0.8
@@ -221,6 +223,21 @@ class StaticBackground:
     def __init__(self, config: LegConfig | None = None):
         self.config = config or LegConfig()
         self._ranges: list[np.ndarray] = []
+        self._stamps: list[float] = []
+
+    def required_scans(self, scan: LaserScan) -> int:
+        """Scans that must have seen a place before it can be static: ``min_history``, or more
+        to span ``min_static_time`` s at the laser's period (its ``scan_time``, else the median
+        step of the remembered stamps; unknown: ``min_history``)."""
+        cfg = self.config
+        period = scan.scan_time if scan.scan_time > 0 else 0.0
+        if period <= 0 and len(self._stamps) >= 2:
+            steps = np.diff(self._stamps)
+            steps = steps[steps > 0]
+            period = float(np.median(steps)) if len(steps) else 0.0
+        if cfg.min_static_time <= 0 or period <= 0:
+            return cfg.min_history
+        return max(cfg.min_history, int(np.ceil(cfg.min_static_time / period - 1e-6)))
 
     def static(self, scan: LaserScan, segs: ScanSegments) -> np.ndarray:
         """Per segment of ``segs`` (from ``scan``): True when static; then remembers the scan."""
@@ -228,7 +245,8 @@ class StaticBackground:
         r = np.where(scan.valid, scan.ranges, np.nan).astype(float)
         out = np.zeros(len(segs), dtype=bool)
         past = [h for h in self._ranges if len(h) == len(r)]
-        if cfg.history > 0 and len(past) < cfg.min_history and cfg.wait_for_background:
+        need = self.required_scans(scan)
+        if cfg.history > 0 and len(past) < need and cfg.wait_for_background:
             out[:] = True
         elif cfg.history > 0 and past and len(segs):
             beams = np.flatnonzero(scan.valid & (np.nan_to_num(scan.ranges, nan=np.inf) <= cfg.max_range))
@@ -253,9 +271,10 @@ class StaticBackground:
             seen_occ = (n_occ >= n_free) & (n_occ > 0)
             seen = seen_occ | (n_free > n_occ)
             n_seen = seen.sum(axis=0)
-            out = (n_seen >= cfg.min_history) & (seen_occ.sum(axis=0) >= cfg.static_fraction * np.maximum(n_seen, 1))
+            out = (n_seen >= need) & (seen_occ.sum(axis=0) >= cfg.static_fraction * np.maximum(n_seen, 1))
         if cfg.history > 0:
             self._ranges = (self._ranges + [r])[-cfg.history:]
+            self._stamps = (self._stamps + [float(scan.t)])[-cfg.history:]
         return out
 
 

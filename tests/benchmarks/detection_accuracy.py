@@ -145,7 +145,8 @@ def leg_misses(threshold: float = 0.5, variants: str = "current", min_history: i
     if variants == "before-0.6":
         training.LEG_SCAN_VARIANTS = tuple(v for v in saved if v != (0.6, 1))
     positives = {k: bags / f"leg_tracker_positive_{k}_extracted.bag" for k in (1, 2, 7)}
-    print(f"leg-misses: threshold {threshold}, min_history {min_history or LegConfig().min_history}, scan copies {training.LEG_SCAN_VARIANTS};")
+    wait = f"min_history {min_history} scans" if min_history else f"min_static_time {LegConfig().min_static_time} s"
+    print(f"leg-misses: threshold {threshold}, {wait}, scan copies {training.LEG_SCAN_VARIANTS};")
     print("  an annotated leg is found when a")
     print("  detection is within 0.15 m (not one-to-one: up to a few more than the TP of 'legs'); otherwise by cause: no segment within 0.15 m, the forest below the threshold")
     print("  (median width of those segments), static with a confident forest, or the background's warm-up;")
@@ -159,13 +160,15 @@ def leg_misses(threshold: float = 0.5, variants: str = "current", min_history: i
                      "-o", str(model), "--quiet"])
                 clf, frames = PersonClassifier.load(model), _bag_frames(path)
                 on_room, boxes = _label_corrections(held, frames)
-                cfg = LegConfig(threshold=threshold) if min_history is None else LegConfig(threshold=threshold, min_history=min_history)
+                cfg = (LegConfig(threshold=threshold) if min_history is None
+                       else LegConfig(threshold=threshold, min_history=min_history, min_static_time=0.0))
                 bg = StaticBackground(cfg)
                 cause = {"found": 0, "no segment": 0, "low confidence": 0, "static": 0, "warm-up": 0}
                 low_widths, fp_in, fp_out = [], 0, 0
                 for i, (scan, truth) in enumerate(frames):
                     segs = segment_scan(scan, config=cfg)
                     conf = clf.predict(segs.features) if len(segs) else np.empty(0)
+                    warming = i < bg.required_scans(scan)
                     static = bg.static(scan, segs)
                     det = (conf >= threshold) & ~static
                     t = np.empty((0, 2)) if truth is None else truth
@@ -180,7 +183,7 @@ def leg_misses(threshold: float = 0.5, variants: str = "current", min_history: i
                             cause["low confidence"] += 1
                             low_widths.append(segs.features[near[np.argmin(d[near, j])], 3])
                         else:
-                            cause["warm-up" if i < cfg.min_history else "static"] += 1
+                            cause["warm-up" if warming else "static"] += 1
                     for k in np.flatnonzero(det):
                         if len(t) and d[k].min() <= 0.15:
                             continue
@@ -340,7 +343,8 @@ def main() -> None:
     parser.add_argument("--leg-threshold", type=float, default=0.5, help="leg-misses: the forest's threshold")
     parser.add_argument("--leg-variants", choices=("current", "before-0.6"), default="current",
                         help="leg-misses: training scan copies (before-0.6: without the 0.6 copy)")
-    parser.add_argument("--leg-min-history", type=int, default=None, help="leg-misses: the static background's min_history")
+    parser.add_argument("--leg-min-history", type=int, default=None,
+                        help="leg-misses: the static background's min_history in scans (min_static_time 0)")
     args = parser.parse_args()
     for name in args.only.split(","):
         if name.strip() == "leg-misses":
