@@ -107,8 +107,8 @@ class IDPConfig:
     below ``active_tolerance`` in total variation; at or below ``tolerance`` it is the same fixed
     point up to the tolerance; the default, 1e-5, keeps the small disturbances further out that
     the validity benchmark's ranking needs, docs/method.md; a candidate whose set grows past
-    ``active_fraction`` of its group is solved for the whole group from the PID by matrix products,
-    cheaper there); ``"full"``
+    ``active_fraction`` of its group is solved for the whole group from the PID by matrix products
+    instead; 1 = never, the default: 0.5 was slower at 30 and 60 people); ``"full"``
     re-solves every member of a touched group from the NID. ``wasserstein`` is ``"argmax"`` (the
     paper's deterministic form), ``"exact"`` (discrete W1 by optimal transport) or ``"mean"``
     (mean over the horizon of the distance between the TID's and the PID's expected positions:
@@ -139,7 +139,7 @@ class IDPConfig:
     max_rounds: int = 20
     tid_solver: Literal["active", "full"] = "active"
     active_tolerance: float = 1e-5
-    active_fraction: float = 0.5
+    active_fraction: float = 1.0
     wasserstein: WassersteinMode = "exact"
     aggregate: IDPAggregate = "max"
     tie_tolerance: float = 1e-9
