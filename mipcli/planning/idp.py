@@ -64,6 +64,10 @@ try:
     import ot as _ot
 except ImportError:  # pragma: no cover - exercised only where POT is missing
     _ot = None
+try:  # POT's network simplex without ot.emd2's argument checks: 2.6x less per 64-sample problem
+    from ot.lp.emd_wrap import emd_c as _emd_c
+except ImportError:  # pragma: no cover - another POT layout: ot.emd2 then
+    _emd_c = None
 
 HAVE_POT = _ot is not None
 COMPILED_BATCH = 256  # batches with B * m up to this use the compiled Gauss-Seidel loop
@@ -514,9 +518,10 @@ if _numba is not None:
                     out[i, z, y] = acc / T
 
     @_numba.njit(cache=True, fastmath=True)
-    def _w1_bounds_kernel(q, p, sx, sy, kk, ii, dist, exact):  # pragma: no cover - compiled
-        # For the entries (kk, ii): the lower bound mean_k |sum_y (q - p)_y tau_iy(t_k)| and, with
-        # exact, the upper bound sum_yz (q - p)+_y (p - q)+_z dist_i[y, z] / TV(p, q).
+    def _w1_bounds_kernel(q, p, sx, sy, radius, kk, ii):  # pragma: no cover - compiled
+        # For the entries (kk, ii): the lower bound mean_k |sum_y (q - p)_y tau_iy(t_k)| and the
+        # upper bound sum_y |q - p|_y radius[i, y], radius = mean_k |tau_iy(t_k) - tau_i0(t_k)|
+        # (wasserstein's comment).
         m = sx.shape[1]
         T = sx.shape[2]
         lower = np.zeros(kk.size)
@@ -525,11 +530,8 @@ if _numba is not None:
         for e in range(kk.size):
             k = kk[e]
             i = ii[e]
-            tv = 0.0
             for y in range(m):
                 diff[y] = q[k, i, y] - p[i, y]
-                tv += abs(diff[y])
-            tv *= 0.5
             acc = 0.0
             for t in range(T):
                 ax = 0.0
@@ -539,18 +541,10 @@ if _numba is not None:
                     ay += diff[y] * sy[i, y, t]
                 acc += np.sqrt(ax * ax + ay * ay)
             lower[e] = acc / T
-            if exact and tv > 0.0:
-                # The plan that sends each excess unit to the deficits in proportion to their
-                # size is feasible, so its cost bounds W1 from above.
-                plan = 0.0
-                for y in range(m):
-                    if diff[y] > 0.0:
-                        row = 0.0
-                        for z in range(m):
-                            if diff[z] < 0.0:
-                                row -= diff[z] * dist[i, y, z]
-                        plan += diff[y] * row
-                upper[e] = plan / tv
+            up = 0.0
+            for y in range(m):
+                up += abs(diff[y]) * radius[i, y]
+            upper[e] = up
         return lower, upper
 
 
@@ -1208,7 +1202,13 @@ def exact_w1(a: np.ndarray, b: np.ndarray, cost: np.ndarray, *, metric: bool = F
     if backend == "pot":
         if _ot is None:
             raise ValueError("backend 'pot' needs POT (pip install 'mip[ot]')")
-        return scale * float(_ot.emd2(a, b, np.ascontiguousarray(cost)))
+        cost = np.ascontiguousarray(cost, dtype=np.float64)
+        if _emd_c is not None:
+            out = _emd_c(np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64), cost,
+                         100000, 1)
+            if out[4] == 1:  # solved to optimality (else ot.emd2 below, with its warning)
+                return scale * float(out[1])
+        return scale * float(_ot.emd2(a, b, cost))
     if backend == "ssp":
         from mipcli.planning.transport import transport_cost
 
@@ -1229,8 +1229,8 @@ def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
     """Per-pedestrian W_i (K, n) and the TID argmax sample index (K, n).
 
     Untouched pedestrians have W = 0 exactly. With ``mode = "exact"`` and ``only_max``, a
-    pedestrian's exact W1 is computed only while its upper bound (the cost of moving each excess
-    unit, q > p, to the deficits, p > q, in proportion to their size) can still exceed the largest W or lower bound
+    pedestrian's exact W1 is computed only while its upper bounds (the code's comment) can still
+    exceed the largest W or lower bound
     (mean_k |E_q tau(t_k) - E_p tau(t_k)|) found so far; the skipped entries hold their lower
     bound, so max_i W_i, the IDP, is exact.
     """
@@ -1255,53 +1255,62 @@ def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
     if mode not in ("exact", "mean"):
         raise ValueError(f"unknown Wasserstein mode {mode!r}")
     kk, ii = np.nonzero(tid.touched)
-    dist = model.sample_distances(ii) if mode == "exact" else None
     p = np.exp(model.pid_logw - model.pid_logw.max(axis=1, keepdims=True))
     p /= p.sum(axis=1, keepdims=True)
     q = np.exp(tid.logw - tid.logw.max(axis=2, keepdims=True))
     q /= q.sum(axis=2, keepdims=True)
-    # Upper bound: keep the common mass, move the excess (q > p) onto the deficit (p > q), each unit
-    # at most the largest cost between the two supports. Lower bound (Jensen):
-    # W1 >= mean_k |E_q[tau(t_k)] - E_p[tau(t_k)]|. Both only where the TID was solved.
-    lower, upper = np.zeros((K, n)), np.zeros((K, n))
+    # Lower bound (Jensen): W1 >= mean_k |E_q[tau(t_k)] - E_p[tau(t_k)]|. Upper bounds: the plan that
+    # sends each excess unit (q > p) to the deficits (p > q) in proportion to their size is
+    # feasible, and by the triangle inequality through the NID mean (sample 0) each of its costs
+    # d_yz <= r_y + r_z, r_y = d(tau_y, tau_0): so W1 <= sum_y |q_y - p_y| r_y, which needs no
+    # sample distances (the plan's own cost, which does, is computed only where this one fails
+    # to prune). All only where the TID was solved.
+    lower, loose = np.zeros((K, n)), np.zeros((K, n))
     if kk.size:
-        lo, up = _w1_bounds(model.nid, q, p, kk, ii, dist)
-        lower[kk, ii], upper[kk, ii] = lo, up
+        lo, up = _w1_bounds(model.nid, q, p, kk, ii)
+        lower[kk, ii], loose[kk, ii] = lo, up
     if mode == "mean":
         return lower, a_tid
     for k in range(K):
         best = float(lower[k].max(initial=0.0))
-        order = np.argsort(-upper[k], kind="stable")
+        order = np.argsort(-loose[k], kind="stable")
         for pos, i in enumerate(order):
-            if upper[k, i] <= 1e-12:
+            if loose[k, i] <= 1e-12:
                 break
-            if only_max and upper[k, i] <= best:
+            if only_max and loose[k, i] <= best:
                 rest = order[pos:]
                 W[k, rest] = lower[k, rest]
                 break
-            W[k, i] = exact_w1(q[k, i], p[i], dist[i], metric=True)
+            dist = model.sample_distances([i])[i]
+            if only_max and proportional_plan_cost(q[k, i], p[i], dist) <= best:
+                W[k, i] = lower[k, i]
+                continue
+            W[k, i] = exact_w1(q[k, i], p[i], dist, metric=True)
             best = max(best, W[k, i])
     return W, a_tid
 
 
-def _w1_bounds(nid: NIDSamples, q: np.ndarray, p: np.ndarray, kk: np.ndarray, ii: np.ndarray,
-               dist: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """Lower (Jensen) and upper (the cost of the plan that moves each excess unit to the deficits
-    in proportion to their size; 0 without ``dist``) bounds of W1(q[kk, ii], p[ii])
+def proportional_plan_cost(q: np.ndarray, p: np.ndarray, dist: np.ndarray) -> float:
+    """sum_yz (q - p)+_y (p - q)+_z dist_yz / TV(p, q): the cost of sending each excess unit to
+    the deficits in proportion to their size, a feasible plan, so an upper bound of W1(q, p), m."""
+    diff = q - p
+    excess, deficit = np.maximum(diff, 0.0), np.maximum(-diff, 0.0)
+    tv = excess.sum()
+    return float(excess @ dist @ deficit / tv) if tv > 0.0 else 0.0
+
+
+def _w1_bounds(nid: NIDSamples, q: np.ndarray, p: np.ndarray, kk: np.ndarray, ii: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Lower (Jensen) and upper (sum_y |q_y - p_y| d(tau_iy, tau_i0)) bounds of W1(q[kk, ii], p[ii])
     (:func:`wasserstein`)."""
+    radius = distance(nid.samples, nid.samples[:, :1]).mean(axis=-1)  # (n, m)
     if _numba is not None:
         sx, sy = nid.split_xy()
-        return _w1_bounds_kernel(q, p, sx, sy, kk.astype(np.int64), ii.astype(np.int64),
-                                 dist if dist is not None else np.zeros((1, 1, 1)), dist is not None)
+        return _w1_bounds_kernel(q, p, sx, sy, radius, kk.astype(np.int64), ii.astype(np.int64))
     diff = q[kk, ii] - p[ii]  # (P, m)
     shift = np.einsum("pm,pmtc->ptc", diff, nid.samples[ii])
     lower = np.hypot(shift[..., 0], shift[..., 1]).mean(axis=1)
-    if dist is None:
-        return lower, np.zeros(kk.size)
-    excess, deficit = np.maximum(diff, 0.0), np.maximum(-diff, 0.0)
-    tv = excess.sum(axis=1)
-    plan = np.einsum("py,pyz,pz->p", excess, dist[ii], deficit)
-    return lower, np.where(tv > 0, plan / np.where(tv > 0, tv, 1.0), 0.0)
+    return lower, (np.abs(diff) * radius[ii]).sum(axis=1)
 
 
 def idp_values(W: np.ndarray, aggregate: str = "max") -> np.ndarray:
