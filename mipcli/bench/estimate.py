@@ -2,8 +2,9 @@
 
 An episode's cost is its simulated length times its policy's measured CPU cost per simulated
 second (simulation with the counterfactual run, the log written and scored, as ``run_spec`` does).
-Episodes run until their time limit at most (a goal or a collision ends them sooner), so the
-estimate is an upper bound for an idle machine; workers divide it.
+Episodes run until their time limit at most (a goal or a collision ends them sooner), so in
+length the estimate is an upper bound; the rates are those of a sparse crowd, and dense
+configurations cost more per second (see ``CPU_PER_SIM_SECOND``). Workers divide it.
 """
 
 from __future__ import annotations
@@ -14,20 +15,26 @@ from mipcli.bench.grid import BenchGrid, EpisodeSpec
 
 # CPU seconds per simulated second of one benchmark episode: run_spec's CPU time (process_time)
 # over the episode's simulated length, measured on OPEN-LOW-DT (20 s limit, seed 1, after a warm-up
-# episode so that imports and numba's compilation are not counted) on the 2-core x86_64 machine of
-# docs/benchmark.md, "Cost", shared with other jobs. Fixed costs (log writing, scoring) are spread
-# over the 20 s. Variants of mip (mip-fdp-only, ...) cost what mip costs; an unknown policy is
-# charged the most expensive baseline.
+# episode so that imports and numba's compilation are not counted; median of 3) by
+# tests/benchmarks/policy_cost.py on the 2-core x86_64 machine of docs/benchmark.md, "Cost",
+# 2026-12-24 03:50 UTC at commit 545eff2, load average 5.2-5.6 (other jobs sharing it), one
+# library thread. Fixed costs (log writing, scoring) are spread over the 20 s. Variants of mip
+# (mip-fdp-only, ...) cost what mip costs; an unknown policy is charged the most expensive
+# baseline. OPEN-LOW-DT is the sparsest configuration (about 30 people): in the dense ones the
+# policies that look at every person cost more, mip 0.51 (NC-UT), 0.66 (BA-DT), 0.79
+# (OPEN-HIGH-DT) and 0.91-1.11 (FI-DT-CF, two runs), DistNav up to 0.42, Risk-RRT up to 0.16
+# (one run each), so with FI-DT-CF's rates the paper's grid takes about 3x this estimate.
+# mip's planner is still changing: re-measure after it does.
 CPU_PER_SIM_SECOND = {
-    "straight": 0.25,  # 3.3 s for 13.4 s (a collision ended it)
-    "social-force": 0.12,  # 2.4 s for 20 s
-    "orca": 0.13,  # 2.6 s
-    "dwa": 0.17,  # 3.4 s
-    "dynamic-channel": 0.19,  # 3.8 s
-    "crowd-planner": 0.2,  # 4.1 s
-    "distnav": 0.51,  # 10.2 s
-    "risk-rrt": 3.05,  # 52.3 s for 17.2 s (a collision ended it)
-    "mip": 1.21,  # 24.3 s for 20 s
+    "straight": 0.062,  # 1.0 s for 13.3 s (a collision ended it)
+    "social-force": 0.017,  # 0.3 s for 20 s
+    "orca": 0.019,  # 0.4 s
+    "dwa": 0.030,  # 0.6 s
+    "dynamic-channel": 0.041,  # 0.9 s
+    "crowd-planner": 0.039,  # 0.8 s
+    "distnav": 0.074,  # 1.5 s
+    "risk-rrt": 0.071,  # 1.2 s for 17.1 s (a collision ended it); 3.05 before its compiled tree
+    "mip": 0.30,  # 6.1 s for 20 s
 }
 
 
