@@ -81,11 +81,17 @@ def test_compiled_tree_is_the_numpy_tree_over_consecutive_cycles():
     compiled, reference = RiskRRTPolicy(), RiskRRTPolicy()
     compiled.reset(robot=UNICYCLE, seed=7)
     reference.reset(robot=UNICYCLE, seed=7)
+    # A previous branch to replay from the root: three straight edges at 0.8 m/s.
+    straight = np.array([[0.8, 0.0], [0.8, 0.0], [0.8, 0.0]])
+    compiled._previous, reference._previous = straight.copy(), straight.copy()
     x = y = theta = 0.0
     for cycle in range(3):
         t = 0.1 * cycle
         obs = _corridor_obs(np.asarray(peds) + t * np.asarray(vels), vels, x=x, y=y, theta=theta, t=t)
         ours, theirs = compiled.grow(obs), reference._grow_numpy(obs)
+        if cycle == 0:  # the replayed branch comes first, node after node
+            np.testing.assert_array_equal(ours["controls"][1:4], straight)
+            np.testing.assert_array_equal(ours["parents"][1:4], [0, 1, 2])
         _same_tree(ours, theirs)
         assert len(ours["states"]) > 50  # in a 3 m corridor most of the 1000 attempts aim into the walls
         assert compiled._rng.bit_generator.state == reference._rng.bit_generator.state  # the same draws consumed
@@ -94,7 +100,6 @@ def test_compiled_tree_is_the_numpy_tree_over_consecutive_cycles():
         traj = compiled.act(obs)
         reference = copy.deepcopy(compiled)  # act grew another tree: both continue from its state
         x, y, theta = traj.xy[1, 0], traj.xy[1, 1], traj.theta[1]
-    assert compiled._previous is not None and len(compiled._previous) >= 1
 
 
 def test_act_is_the_same_with_and_without_numba(monkeypatch):
@@ -107,3 +112,4 @@ def test_act_is_the_same_with_and_without_numba(monkeypatch):
     second = fallback.act(obs)
     np.testing.assert_allclose(first.xy, second.xy, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(first.v, second.v)
+
