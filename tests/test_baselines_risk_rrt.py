@@ -112,4 +112,3 @@ def test_act_is_the_same_with_and_without_numba(monkeypatch):
     second = fallback.act(obs)
     np.testing.assert_allclose(first.xy, second.xy, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(first.v, second.v)
-
