@@ -560,8 +560,8 @@ def test_nid_compiled_integration_matches_numpy():
 
 @pytest.mark.parametrize("compiled", [True, False])
 def test_w1_bounds_bracket_the_exact_value(compiled, monkeypatch):
-    # The Jensen lower bound and the two upper bounds that prune the exact W1 (the proportional
-    # plan's cost, and its triangle-inequality bound through the NID mean) hold for every touched
+    # The Jensen lower bound and the upper bound that prune the exact W1 (the proportional plan's
+    # cost bounded by the triangle inequality through the NID mean) hold for every touched
     # pedestrian-candidate (compiled kernel and numpy path), and the sample distances agree
     # between the two paths.
     crowd = _random_scene(11, n=8, extent=(3.0, 2.0))
@@ -578,9 +578,7 @@ def test_w1_bounds_bracket_the_exact_value(compiled, monkeypatch):
     assert kk.size > 5
     p = np.exp(model.pid_logw) / np.exp(model.pid_logw).sum(1, keepdims=True)
     q = np.exp(tid.logw) / np.exp(tid.logw).sum(2, keepdims=True)
-    lower, loose = idp._w1_bounds(nid, q, p, kk, ii)
-    plan = np.array([idp.proportional_plan_cost(q[k, i], p[i], dist[i]) for k, i in zip(kk, ii)])
+    lower, upper = idp._w1_bounds(nid, q, p, kk, ii)
     exact = np.array([idp.exact_w1(q[k, i], p[i], dist[i]) for k, i in zip(kk, ii)])
-    assert (lower <= exact + 1e-7).all() and (exact <= plan + 1e-7).all() and (plan <= loose + 1e-7).all()
-    upper = plan
+    assert (lower <= exact + 1e-7).all() and (exact <= upper + 1e-7).all()
     assert (upper - lower).max() > 1e-4  # the bounds are not trivially equal

@@ -1034,7 +1034,7 @@ class PeerModel:
         if self.distances is None:
             self.distances = np.zeros((self.nid.n, self.nid.m, self.nid.m))
             self._have_distances = np.zeros(self.nid.n, dtype=bool)
-        need = np.arange(self.nid.n) if rows is None else np.unique(np.asarray(rows, dtype=np.int64))
+        need = np.arange(self.nid.n) if rows is None else np.asarray(rows, dtype=np.int64).reshape(-1)
         need = need[~self._have_distances[need]]
         if need.size:
             sample_distances(self.nid, need, self.distances)
@@ -1263,8 +1263,8 @@ def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
     # sends each excess unit (q > p) to the deficits (p > q) in proportion to their size is
     # feasible, and by the triangle inequality through the NID mean (sample 0) each of its costs
     # d_yz <= r_y + r_z, r_y = d(tau_y, tau_0): so W1 <= sum_y |q_y - p_y| r_y, which needs no
-    # sample distances (the plan's own cost, which does, is computed only where this one fails
-    # to prune). All only where the TID was solved.
+    # sample distances. (The plan's own cost, tighter, pruned 12 of 106 exact solves at 30
+    # people and cost more than it saved.) All only where the TID was solved.
     lower, loose = np.zeros((K, n)), np.zeros((K, n))
     if kk.size:
         lo, up = _w1_bounds(model.nid, q, p, kk, ii)
@@ -1281,22 +1281,9 @@ def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
                 rest = order[pos:]
                 W[k, rest] = lower[k, rest]
                 break
-            dist = model.sample_distances([i])[i]
-            if only_max and proportional_plan_cost(q[k, i], p[i], dist) <= best:
-                W[k, i] = lower[k, i]
-                continue
-            W[k, i] = exact_w1(q[k, i], p[i], dist, metric=True)
+            W[k, i] = exact_w1(q[k, i], p[i], model.sample_distances([i])[i], metric=True)
             best = max(best, W[k, i])
     return W, a_tid
-
-
-def proportional_plan_cost(q: np.ndarray, p: np.ndarray, dist: np.ndarray) -> float:
-    """sum_yz (q - p)+_y (p - q)+_z dist_yz / TV(p, q): the cost of sending each excess unit to
-    the deficits in proportion to their size, a feasible plan, so an upper bound of W1(q, p), m."""
-    diff = q - p
-    excess, deficit = np.maximum(diff, 0.0), np.maximum(-diff, 0.0)
-    tv = excess.sum()
-    return float(excess @ dist @ deficit / tv) if tv > 0.0 else 0.0
 
 
 def _w1_bounds(nid: NIDSamples, q: np.ndarray, p: np.ndarray, kk: np.ndarray, ii: np.ndarray
