@@ -18,11 +18,11 @@ from mipcli.bench.grid import BenchGrid, EpisodeSpec
 # episode so that imports and numba's compilation are not counted; median of 3) by
 # tests/benchmarks/policy_cost.py on the 2-core x86_64 machine of docs/benchmark.md, "Cost",
 # 2026-12-24 03:50 UTC at commit 545eff2, load average 5.2-5.6 (other jobs sharing it), one
-# library thread. Fixed costs (log writing, scoring) are spread over the 20 s. Variants of mip
+# library thread; mip again at 04:00 after the planner's commit 8e59ed6, load average 3.1. Fixed costs (log writing, scoring) are spread over the 20 s. Variants of mip
 # (mip-fdp-only, ...) cost what mip costs; an unknown policy is charged the most expensive
 # baseline. OPEN-LOW-DT is the sparsest configuration (about 30 people): in the dense ones the
-# policies that look at every person cost more, mip 0.51 (NC-UT), 0.66 (BA-DT), 0.79
-# (OPEN-HIGH-DT) and 0.91-1.11 (FI-DT-CF, two runs), DistNav up to 0.42, Risk-RRT up to 0.16
+# policies that look at every person cost more, mip 0.51 (NC-UT), 0.66 (BA-DT) at 545eff2,
+# 0.66 (OPEN-HIGH-DT) and 0.92 (FI-DT-CF) at 8e59ed6, DistNav up to 0.42, Risk-RRT up to 0.16
 # (one run each), so with FI-DT-CF's rates the paper's grid takes about 3x this estimate.
 # mip's planner is still changing: re-measure after it does.
 CPU_PER_SIM_SECOND = {
@@ -34,7 +34,7 @@ CPU_PER_SIM_SECOND = {
     "crowd-planner": 0.039,  # 0.8 s
     "distnav": 0.074,  # 1.5 s
     "risk-rrt": 0.071,  # 1.2 s for 17.1 s (a collision ended it); 3.05 before its compiled tree
-    "mip": 0.30,  # 6.1 s for 20 s
+    "mip": 0.26,  # 5.1 s for 20 s (0.24-0.26; 0.30 at 545eff2)
 }
 
 
