@@ -13,18 +13,19 @@ from collections.abc import Iterable, Mapping
 
 from mipcli.bench.grid import BenchGrid, EpisodeSpec
 
-# CPU seconds per simulated second of one benchmark episode: run_spec's CPU time (process_time)
-# over the episode's simulated length, measured on OPEN-LOW-DT (20 s limit, seed 1, after a warm-up
+# CPU seconds per simulated second of one benchmark episode: run_spec's CPU time (process_time) over
+# the episode's simulated length, measured on OPEN-LOW-DT (20 s limit, seed 1, after a warm-up
 # episode so that imports and numba's compilation are not counted; median of 3) by
 # tests/benchmarks/policy_cost.py on the 2-core x86_64 machine of docs/benchmark.md, "Cost",
-# 2026-12-24 03:50 UTC at commit 545eff2, load average 5.2-5.6 (other jobs sharing it), one
-# library thread; mip again at 04:00 after the planner's commit 8e59ed6, load average 3.1. Fixed costs (log writing, scoring) are spread over the 20 s. Variants of mip
-# (mip-fdp-only, ...) cost what mip costs; an unknown policy is charged the most expensive
-# baseline. OPEN-LOW-DT is the sparsest configuration (about 30 people): in the dense ones the
-# policies that look at every person cost more, mip 0.51 (NC-UT), 0.66 (BA-DT) at 545eff2,
-# 0.66 (OPEN-HIGH-DT) and 0.92 (FI-DT-CF) at 8e59ed6, DistNav up to 0.42, Risk-RRT up to 0.16
-# (one run each), so with FI-DT-CF's rates the paper's grid takes about 3x this estimate.
-# mip's planner is still changing: re-measure after it does.
+# 2026-12-24 03:50 UTC at commit 545eff2, load average 5.2-5.6 (other jobs sharing it), one library
+# thread; mip again at 04:00 after the planner's commit 8e59ed6, load average 3.1. Fixed costs (log
+# writing, scoring) are spread over the 20 s. Variants of mip (mip-fdp-only, ...) cost what mip
+# costs; an unknown policy is charged the most expensive baseline. OPEN-LOW-DT is the sparsest
+# configuration (about 30 people): in the dense ones the policies that look at every person cost
+# more, mip 0.51 (NC-UT), 0.66 (BA-DT) at 545eff2, 0.66 (OPEN-HIGH-DT) and 0.92 (FI-DT-CF) at
+# 8e59ed6, DistNav up to 0.42, Risk-RRT up to 0.16 (one run each), so with FI-DT-CF's rates the
+# paper's grid takes about 3x this estimate. mip's planner is still changing: re-measure after it
+# does.
 CPU_PER_SIM_SECOND = {
     "straight": 0.062,  # 1.0 s for 13.3 s (a collision ended it)
     "social-force": 0.017,  # 0.3 s for 20 s
