@@ -3,7 +3,7 @@
 The numpy version, :meth:`mipcli.baselines.risk_rrt.RiskRRTPolicy._grow_numpy`, is the reference
 (tests/test_baselines_risk_rrt.py checks these against it) and runs where numba is missing. Its cost
 was Python's: some 900 sampling attempts and 250 risk evaluations per cycle, each a dozen small
-numpy calls, about 70 ms a cycle on 30 people. Here the same loop runs over preallocated arrays
+numpy calls, 40-60 ms of CPU a cycle on 30 people. Here the same loop runs over preallocated arrays
 (no per-node objects) with the same order of operations, so a seed gives the same tree:
 
 - the random numbers are drawn by the caller beforehand (``draws``, the Generator's doubles in the
