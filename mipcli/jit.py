@@ -18,11 +18,17 @@ PLANNER_KERNELS = ("mipcli.planning.nid", "mipcli.planning.idp", "mipcli.plannin
 SIM_KERNELS = ("mipcli.sim._kernels",)
 
 
+# Baselines with kernels of their own.
+BASELINE_KERNELS = {"risk-rrt": ("mipcli.baselines._risk_rrt_kernels",)}
+
+
 def episode_kernels(policies: Iterable[str]) -> tuple[str, ...]:
-    """The kernel modules a simulated episode of any of ``policies`` runs: the simulator's, and
-    the planner's when a ``mip`` variant is among them."""
+    """The kernel modules a simulated episode of any of ``policies`` runs: the simulator's, the
+    planner's when a ``mip`` variant is among them, and those of the baselines that have any."""
+    policies = list(policies)
     planner = PLANNER_KERNELS if any(p.startswith("mip") for p in policies) else ()
-    return SIM_KERNELS + planner
+    baselines = tuple(m for p in dict.fromkeys(policies) for m in BASELINE_KERNELS.get(p, ()))
+    return SIM_KERNELS + planner + baselines
 
 
 def cold_kernels(modules: Iterable[str]) -> list[str]:

@@ -92,12 +92,13 @@ def test_the_compile_note_is_one_line_and_only_when_cold(monkeypatch, capsys):
 def test_episodes_check_the_simulator_kernels_and_the_planner_only_for_mip():
     import numba.core.registry
 
-    from mipcli.jit import PLANNER_KERNELS, SIM_KERNELS, episode_kernels
+    from mipcli.jit import BASELINE_KERNELS, PLANNER_KERNELS, SIM_KERNELS, episode_kernels
 
     assert episode_kernels(["orca", "dwa"]) == SIM_KERNELS
     assert set(episode_kernels(["orca", "mip-noawareness"])) == set(SIM_KERNELS + PLANNER_KERNELS)
+    assert episode_kernels(["risk-rrt", "risk-rrt"]) == SIM_KERNELS + BASELINE_KERNELS["risk-rrt"]
     # Every listed module holds compiled kernels, so a renamed module cannot silently drop its note.
-    for name in SIM_KERNELS + PLANNER_KERNELS:
+    for name in SIM_KERNELS + PLANNER_KERNELS + sum(BASELINE_KERNELS.values(), ()):
         module = importlib.import_module(name)
         assert any(isinstance(v, numba.core.registry.CPUDispatcher) for v in vars(module).values()), name
 
