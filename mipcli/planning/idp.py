@@ -155,7 +155,8 @@ if _numba is not None:
                         low[z] = min(low[z], d2)
                 top = 0.0
                 for z in range(m):
-                    v = scale * np.exp(np.float64(best[z])) if low[z] <= cut2 else 0.0
+                    # float32 exp (best is float32; relative error ~1e-7, below the coordinates')
+                    v = scale * np.exp(best[z]) if low[z] <= cut2 else 0.0
                     out[p, y, z] = v
                     top = max(top, v)
                 row_max[p, y] = top
@@ -706,8 +707,9 @@ def sample_distances(nid: NIDSamples, rows: np.ndarray | None = None, out: np.nd
 @dataclass(kw_only=True)
 class GroupSystem:
     """One interaction group: ``members`` (s,) pedestrian indices in order, the model's pair costs
-    ``psi`` (P, m, m) (shared, each pair stored once, rows the first pedestrian's samples) and each
-    member's neighbours as CSR lists: ``adj_ptr`` (s+1,), and per entry ``adj_pair`` (the row of
+    ``psi`` (P, m, m) (shared, each pair stored once, rows the first pedestrian's samples), which of
+    its rows are not all zero ``rows_nz`` (P, m), each pair's largest cost ``pair_max`` (P,), and
+    each member's neighbours as CSR lists: ``adj_ptr`` (s+1,), and per entry ``adj_pair`` (the row of
     psi), ``adj_other`` (the neighbour's local index) and ``adj_first`` (whether the member is the
     pair's first, i.e. psi's rows are its samples). ``ordered_links`` counts each linked pair twice.
     The row lists of the matrix-product solver (:meth:`row_lists`: for each member the flat
