@@ -474,7 +474,8 @@ if _numba is not None:
                     tv = 0.0
                     l1 = 0.0
                     for y in range(m):
-                        tv += abs(e[y] - np.exp(max(logw[b, a, y], floor)))
+                        # w0 + dw is the current weight (to dw's precision): no exp per sample.
+                        tv += abs(e[y] - (w0[a, y] + dw[b, a, y]))
                         dw[b, a, y] = e[y] - w0[a, y]
                         l1 += abs(e[y] - w0[a, y])
                         logw[b, a, y] = new[y]
