@@ -160,7 +160,7 @@ def check_paths(output: str | None, *inputs: str | None) -> None:
     from mipcli.errors import InputError
     from mipcli.log.writer import check_output
 
-    from mipcli.log.scratch import sweep, sweep_temp_folder
+    from mipcli.scratch import sweep, sweep_temp_folder
 
     given = [str(i) for i in inputs if i is not None]
     for name in given:

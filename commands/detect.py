@@ -23,7 +23,7 @@ from mipcli.commands._common import (
 )
 from mipcli.config import dumps_toml, to_table
 from mipcli.errors import ConfigError, DataError
-from mipcli.log.pipeline import detect as pipeline
+from mipcli.pipeline import detect as pipeline
 from mipcli.perception.detector import DetectConfig
 from mipcli.perception.training import LabelConfig, add_synthetic_examples, leg_training_set, lidar_training_set
 

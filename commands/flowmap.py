@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from mipcli.log.scratch import scratch_dir
+from mipcli.scratch import scratch_dir
 from mipcli.commands._common import (
     check_paths,
     ConfigOpt,
@@ -88,7 +88,7 @@ def register(app: typer.Typer) -> None:
         from mipcli.flow import FlowConfig
         from mipcli.log import LogWriter
         from mipcli.log.frames import load_static_map
-        from mipcli.log.pipeline import flowmap as pipeline
+        from mipcli.pipeline import flowmap as pipeline
 
         cfg = full_config(config, set_)
         params = build(FlowConfig, section(cfg, "flow"), where="flow")

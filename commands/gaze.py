@@ -23,8 +23,8 @@ from mipcli.commands._common import (
     stage_params,
 )
 from mipcli.config import to_table
-from mipcli.log.pipeline import gaze as pipeline
-from mipcli.log.pipeline.track import truth_table
+from mipcli.pipeline import gaze as pipeline
+from mipcli.pipeline.track import truth_table
 
 EXAMPLES = """Examples:
 mip gaze tracked.mcap -o aware.mcap

@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from mipcli.log.scratch import scratch_dir
+from mipcli.scratch import scratch_dir
 from mipcli.commands._common import (
     check_paths,
     ConfigOpt,
@@ -63,7 +63,7 @@ def register(app: typer.Typer) -> None:
         from dataclasses import replace
 
         from mipcli.config import dumps_toml, section
-        from mipcli.log.pipeline import plan as pipeline
+        from mipcli.pipeline import plan as pipeline
         from mipcli.planning.config import planner_config, planner_config_table
         from mipcli.robot import robot_from_config
 

@@ -11,10 +11,10 @@ from mipcli.commands._common import ConfigOpt, QuietOpt, SetOpt, TopicOpt, full_
 from mipcli.commands._common import stage_params
 from mipcli.config import section
 from mipcli.errors import OutputError
-from mipcli.log.pipeline import score as pipeline
+from mipcli.log.codecs.episode import read_episode
 from mipcli.metrics import MetricsConfig, score_episode_detailed
-from mipcli.report import episode_report, summary_report
-from mipcli.report.driving import PlanCycles, who_drove
+from mipcli.pipeline import report as pipeline
+from mipcli.report import summary_report
 from mipcli.robot import robot_from_config
 
 
@@ -62,23 +62,15 @@ def register(app: typer.Typer) -> None:
         if len(inputs) == 1 and not pipeline.is_table(inputs[0]):
             with open_input(inputs[0]) as reader:
                 if pipeline.has_episode(reader, topics=names):
-                    cycles = PlanCycles()
-                    episode_log = pipeline.read_episode(reader, topics=names, model=model,
-                                                        plan_decoder=cycles.wrap(pipeline.chosen_disturbance))
-                    detail = score_episode_detailed(episode=episode_log.episode, config=params)
-                    outcome = episode_log.episode.outcome
-                    driving = who_drove(provenance=reader.provenance, outcome_policy=outcome.policy if outcome else "")
-                    page = episode_report(episode=episode_log.episode, detail=detail, folder=folder,
-                                          paths=episode_log.paths, title=title or None,
-                                          flow_field=lambda t: pipeline.flow_field_at(reader, t),
-                                          driving=driving, cycles=cycles, density_radius=params.density_radius)
+                    page, driving = pipeline.episode_page(reader, folder=folder, params=params, topics=names,
+                                                          model=model, title=title or None)
                     if driving.replayed:
                         say(f"mip report: {driving.banner()}", quiet=quiet)
                     say(f"mip report: {page.html} ({len(page.figures)} figures)", quiet=quiet)
                     return
 
         def score_now(reader):
-            episode_log = pipeline.read_episode(reader, topics=names, model=model)
+            episode_log = read_episode(reader, topics=names, model=model)
             return score_episode_detailed(episode=episode_log.episode, config=params).row
 
         scores = pipeline.load_scores(inputs, score_missing=score_now,

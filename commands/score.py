@@ -23,7 +23,8 @@ from mipcli.commands._common import (
 )
 from mipcli.config import section, to_table
 from mipcli.log import LogWriter
-from mipcli.log.pipeline import score as pipeline
+from mipcli.metrics.table import TABLE_SUFFIXES, check_table_output, write_table
+from mipcli.pipeline import score as pipeline
 from mipcli.metrics import MetricsConfig, disturbance_rank_correlation
 from mipcli.robot import robot_from_config
 
@@ -74,15 +75,15 @@ def register(app: typer.Typer) -> None:
         IDP/FDP and, with a counterfactual, the true disturbance.
         """
         params = stage_params(MetricsConfig, "metrics", config, set_)
-        check_paths(None if Path(output).suffix.lower() in pipeline.TABLE_SUFFIXES else output, *logs)
+        check_paths(None if Path(output).suffix.lower() in TABLE_SUFFIXES else output, *logs)
         tables = full_config(config, set_)
         model = robot_from_config(section(tables, "robot")) if "robot" in tables else None
         planner_cfg = _planner_config(tables)
         flow = _flow_predictor(tables) if params.realised_rate > 0 else None
         names = remaps(topic, defaults=pipeline.TOPICS)
-        as_table = Path(output).suffix.lower() in pipeline.TABLE_SUFFIXES
+        as_table = Path(output).suffix.lower() in TABLE_SUFFIXES
         if as_table:
-            pipeline.check_table_output(output, inputs=logs)
+            check_table_output(output, inputs=logs)
         rows = []
 
         def score_each(writer=None):
@@ -109,7 +110,7 @@ def register(app: typer.Typer) -> None:
 
         scores = pd.concat(rows, ignore_index=True)
         if as_table:
-            pipeline.write_table(scores, output, inputs=logs)
+            write_table(scores, output, inputs=logs)
         for _, r in scores.iterrows():
             flag = " (partial)" if r["partial"] else ""
             why = next((part.split(": ", 1)[1] for part in r["missing"].split("; ")

@@ -59,7 +59,7 @@ def register(app: typer.Typer) -> None:
         from mipcli.config import build, section, to_table
         from mipcli.errors import ConfigError
         from mipcli.log import LogWriter
-        from mipcli.log.pipeline.simulate import write_episode
+        from mipcli.pipeline.simulate import write_episode
         from mipcli.robot import robot_from_config
         from mipcli.sim import SENSOR_NAMES, SimParams, list_scenarios, load_scenario, run_episode
 

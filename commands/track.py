@@ -22,7 +22,7 @@ from mipcli.commands._common import (
     stage_params,
 )
 from mipcli.config import to_table
-from mipcli.log.pipeline import track as pipeline
+from mipcli.pipeline import track as pipeline
 from mipcli.tracking import TrackerConfig
 
 EXAMPLES = """Examples:

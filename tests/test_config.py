@@ -106,7 +106,7 @@ def test_every_section_a_command_reads_is_known():
     pattern = re.compile(r"""(?:section\(\s*\w+\s*,|stage_params\(\s*[\w.]+\s*,)\s*"(\w+)\"""")
     for path in [*root.glob("commands/*.py"), *root.glob("mipcli/**/*.py")]:
         read |= set(pattern.findall(path.read_text()))
-    from mipcli.log.pipeline import flowmap, plan
+    from mipcli.pipeline import flowmap, plan
 
     read |= {stage[3] for stage in (*plan.STAGES, *flowmap._TRACK_STAGES)}  # in-process stages' tables
     assert {"planner", "track", "detect", "gaze", "flow", "sim", "robot", "metrics", "bench", "policy"} <= read

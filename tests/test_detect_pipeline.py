@@ -15,7 +15,7 @@ from mipcli.errors import DataError
 from mipcli.log import LogWriter, open_log
 from mipcli.log.codecs import perception as codec
 from mipcli.log.messages import header, new, tf_message, transform_stamped
-from mipcli.log.pipeline import detect as pipeline
+from mipcli.pipeline import detect as pipeline
 from mipcli.perception import CameraModel, Detections3D, PointCloud
 from mipcli.perception.detector import DetectConfig, PedestrianDetector
 

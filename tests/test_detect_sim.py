@@ -9,7 +9,7 @@ import pytest
 
 from mipcli.cli import main
 from mipcli.log import open_log
-from mipcli.log.pipeline.detect import evaluate_against_truth
+from mipcli.pipeline.detect import evaluate_against_truth
 
 FIXTURE = Path(__file__).resolve().parent.parent / "fixtures" / "nc_small.mcap"
 

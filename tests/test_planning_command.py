@@ -13,7 +13,7 @@ from mipcli.cli import app, main
 from mipcli.log import LogWriter, open_log
 from mipcli.log.codecs.planning import candidates_from_msg, candidates_to_msg, decision_messages
 from mipcli.log.messages import TYPESTORE, odometry, pose_stamped
-from mipcli.log.pipeline import plan as pipeline
+from mipcli.pipeline import plan as pipeline
 from mipcli.planning.config import planner_config
 from mipcli.planning.planner import Planner
 from mipcli.robot import UNICYCLE

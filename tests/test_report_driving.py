@@ -13,10 +13,11 @@ from mipcli.geometry import StaticMap
 from mipcli.log import LogWriter, open_log
 from mipcli.log.codecs.planning import CANDIDATE_MSGTYPE, CANDIDATES_MSGTYPE
 from mipcli.log.messages import header, new
-from mipcli.log.pipeline.score import write_episode_log
+from mipcli.log.codecs.episode import write_episode_log
 from mipcli.metrics import OutcomeRecord
 from mipcli.metrics.synthetic import corridor_episode
 from mipcli.report import embedded_images
+from mipcli.pipeline.report import record_cycles
 from mipcli.report.driving import PlanCycles, who_drove
 
 SIMULATE = {"command": "simulate", "params": {"policy": "straight", "seed": 3}}
@@ -53,7 +54,7 @@ def _cycle(t, candidate, *, fallback=False):
 
 def test_plan_cycles_find_stops_slowdowns_and_fallbacks():
     cycles = PlanCycles()
-    decode = cycles.wrap(lambda msg: ("decoded", msg.fallback))
+    decode = record_cycles(cycles, lambda msg: ("decoded", msg.fallback))
     assert decode(_cycle(0.0, _candidate("goal", [1.0] * 40))) == ("decoded", False)
     decode(_cycle(0.1, _candidate("stop", [0.0] * 40)))
     decode(_cycle(0.2, _candidate("face", [1.0, 0.9, 0.8, 0.7, 0.6, 0.5] + [0.5] * 34)))  # 1.0 -> 0.5 m/s
@@ -64,6 +65,16 @@ def test_plan_cycles_find_stops_slowdowns_and_fallbacks():
     assert np.isnan(cycles.planned_speed[4]) and cycles.fallback == [False, False, False, False, True]
     assert cycles.braked().tolist() == [False, True, True, False, True]
     assert cycles.period() == pytest.approx(0.1)
+
+
+def test_plan_cycles_work_on_plain_arrays():
+    cycles = PlanCycles()
+    path_t = np.arange(41) * 0.1
+    cycles.add(t=1.0, fallback=False, kind="goal", path_t=path_t, path_x=np.minimum(path_t, 0.5), path_y=np.zeros(41))
+    cycles.add(t=1.2, fallback=True)
+    assert cycles.kind == ["goal", ""] and cycles.fallback == [False, True]
+    assert cycles.start_speed[0] == pytest.approx(1.0) and cycles.planned_speed[0] == pytest.approx(0.0)
+    assert cycles.braked().tolist() == [True, True] and cycles.period() == pytest.approx(0.2)
 
 
 WALLS = [np.array([[-1, 3.5], [41, 3.5], [41, 4.5], [-1, 4.5]]), np.array([[-1, -3.5], [41, -3.5], [41, -4.5], [-1, -4.5]])]
@@ -123,7 +134,7 @@ def test_a_density_panel_that_stays_at_zero_is_left_out_and_said(tmp_path):
     _, planned = _replayed_log(tmp_path)
     # Nobody within 0.5 m ahead: everyone is moved 3 m to the side of the robot's lane.
     with open_log(str(planned)) as reader:
-        from mipcli.log.pipeline.score import read_episode
+        from mipcli.log.codecs.episode import read_episode
         from mipcli.metrics import MetricsConfig, score_episode_detailed
         from mipcli.report import episode_report
 

@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 from mipcli.cli import main
 from mipcli.geometry import StaticMap
 from mipcli.log import LogWriter
-from mipcli.log.pipeline.score import write_episode_log
+from mipcli.log.codecs.episode import write_episode_log
 from mipcli.metrics import COLUMNS, MetricsConfig, OutcomeRecord, PlanRecord, score_episode, score_episode_detailed
 from mipcli.metrics.aggregate import RATE_COLUMNS
 from mipcli.metrics.score import NUMERIC_COLUMNS
@@ -175,7 +175,8 @@ def test_the_flow_figure_draws_the_logs_own_flow_field(tmp_path):
     from mipcli.flow import FlowGrid, FlowPrediction
     from mipcli.log import open_log
     from mipcli.log.codecs.flow import flow_field_msg
-    from mipcli.log.pipeline.score import flow_field_at, read_episode
+    from mipcli.log.codecs.episode import read_episode
+    from mipcli.pipeline.report import flow_field_at
 
     ep = _episode(duration=10.0)
     grid = FlowGrid(origin=(0.0, -3.0), resolution=0.5, shape=(12, 80))

@@ -11,7 +11,9 @@ from typer.testing import CliRunner
 from mipcli.cli import app, main
 from mipcli.geometry import StaticMap
 from mipcli.log import LogWriter, open_log
-from mipcli.log.pipeline.score import read_episode, read_metrics, read_table, write_episode_log
+from mipcli.log.codecs.episode import read_episode, write_episode_log
+from mipcli.metrics.table import read_table
+from mipcli.pipeline.score import read_metrics
 from mipcli.metrics import Episode, MetricsConfig, OutcomeRecord, score_episode
 from mipcli.metrics.episode import RobotPath
 from mipcli.metrics.synthetic import corridor_episode, straight_drive, walkers

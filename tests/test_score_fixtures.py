@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mipcli.log import open_log
-from mipcli.log.pipeline.score import read_episode
+from mipcli.log.codecs.episode import read_episode
 from mipcli.metrics import MetricsConfig, score_episode_detailed
 
 FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"

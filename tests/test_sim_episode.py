@@ -277,8 +277,8 @@ def test_leaving_the_bounds_ends_the_episode_as_left_area_in_the_log_and_the_sco
 
     from mipcli.cli import app
     from mipcli.log import LogWriter
-    from mipcli.log.pipeline.score import read_table
-    from mipcli.log.pipeline.simulate import write_episode
+    from mipcli.metrics.table import read_table
+    from mipcli.pipeline.simulate import write_episode
 
     # Heading 0.5 rad at 1 m/s from (0, 0): the centre crosses y = 5 (the bounds) after about 10.4 s.
     ep = run_episode(f"{empty_file}:OPEN", policy=_Constant(v=1.0), seed=0, params=FAST)
@@ -296,7 +296,7 @@ def test_leaving_the_bounds_ends_the_episode_as_left_area_in_the_log_and_the_sco
     assert [row[c] for c in ("success", "timeout", "collision", "left_area")] == [0.0, 0.0, 0.0, 1.0]
     # The report's trajectory plot shows the part of the path beyond the map, not clipped at it.
     from mipcli.log import open_log
-    from mipcli.log.pipeline.score import read_episode
+    from mipcli.log.codecs.episode import read_episode
     from mipcli.report.plots import trajectory_figure
 
     with open_log(str(log)) as reader:

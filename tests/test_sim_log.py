@@ -92,7 +92,7 @@ def test_pointcloud_codec_round_trip():
 def test_camera_extrinsics_follow_the_optical_convention():
     from scipy.spatial.transform import Rotation
 
-    from mipcli.log.pipeline.simulate import _mount_transform
+    from mipcli.pipeline.simulate import _mount_transform
 
     q = _mount_transform("base_link", "camera", (0.2, 0.0, 1.4, 0.0), optical=True).transform.rotation
     rot = Rotation.from_quat([q.x, q.y, q.z, q.w])

@@ -141,7 +141,7 @@ def test_truth_option_scores_tracks_against_ground_truth(tmp_path, capsys):
 def test_within_range_keeps_rows_near_the_robot(tmp_path):
     import pandas as pd
 
-    from mipcli.log.pipeline.track import within_range
+    from mipcli.pipeline.track import within_range
 
     log = _write_log(tmp_path / "in.mcap", n=5)  # robot from the odom origin, 0.5 m/s
     table = pd.DataFrame({"id": [1, 2, 3, 4], "frame": [0, 0, 1, 1], "t_s": [1000.0, 1000.0, 1000.4, 99.0],
@@ -169,7 +169,7 @@ def test_tracker_on_the_simulator_fixture_ground_truth():
     # 48 people; the fixture is regenerated with the simulator, so the bounds leave a margin).
     from pathlib import Path
 
-    from mipcli.log.pipeline.track import truth_table
+    from mipcli.pipeline.track import truth_table
     from mipcli.tracking import DetectionNoise, evaluate_tracker
 
     fixture = Path(__file__).resolve().parents[1] / "fixtures" / "nc_small.mcap"

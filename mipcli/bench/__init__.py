@@ -58,7 +58,7 @@ def run_benchmark(
     on_done: Callable[[EpisodeSpec, dict], None] | None = None,
 ) -> pd.DataFrame:
     """Run the grid and write ``outdir/scores.csv`` (one row per episode); returns the table."""
-    from mipcli.log.pipeline.score import write_table
+    from mipcli.metrics.table import write_table
 
     validate_grid(grid)
     outdir = Path(outdir)

@@ -55,8 +55,8 @@ def apply_overrides(config: dict, spec: EpisodeSpec) -> tuple[dict, str]:
 def run_spec(spec: EpisodeSpec, outdir: str, config: dict) -> dict[str, Any]:
     """Simulate ``spec``, write its log under ``outdir`` and return its score row."""
     from mipcli.log import LogWriter, open_log
-    from mipcli.log.pipeline.score import score_log
-    from mipcli.log.pipeline.simulate import write_episode
+    from mipcli.pipeline.score import score_log
+    from mipcli.pipeline.simulate import write_episode
     from mipcli.metrics import MetricsConfig
     from mipcli.robot import robot_from_config
     from mipcli.sim import SimParams, run_episode

@@ -22,7 +22,7 @@ import pandas as pd
 
 from mipcli.bench.grid import EpisodeSpec
 from mipcli.errors import ConfigError, MipError
-from mipcli.log.scratch import output_temp_prefix, sweep, umask
+from mipcli.scratch import output_temp_prefix, sweep, umask
 
 EpisodeFn = Callable[[EpisodeSpec, str, dict], dict]
 

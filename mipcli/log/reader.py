@@ -1127,7 +1127,7 @@ def _custom_to_metadata(custom: dict[str, str]) -> list[tuple[str, dict[str, str
 
 # -- entry point --------------------------------------------------------------------------------------
 def _spool_stdin() -> tuple[Path, str]:
-    from mipcli.log.scratch import scratch_prefix
+    from mipcli.scratch import scratch_prefix
 
     stream = sys.stdin.buffer
     if stream.isatty():

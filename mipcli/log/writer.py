@@ -38,7 +38,7 @@ from mcap.writer import CompressionType, Writer as McapWriter
 from mipcli.errors import DataError, OutputError
 from mipcli.log import messages as _messages
 from mipcli.log.reader import PROVENANCE_RECORD, LogReader, Message
-from mipcli.log.scratch import output_temp_prefix, umask
+from mipcli.scratch import output_temp_prefix, umask
 
 CHUNK_SIZE = 4 * 1024 * 1024  # bytes of uncompressed messages per MCAP chunk
 LATCHED_TOPICS = frozenset({"/tf_static", "/map", "/goal_pose", "/sim/outcome", "/mip/metrics"})

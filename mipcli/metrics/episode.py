@@ -3,7 +3,7 @@
 An :class:`Episode` holds what a log says about one run: the robot's states, the pedestrians'
 states per frame (ground truth or tracks), optionally the robot-absent counterfactual, the goal,
 the static map, the outcome record and the planner's own per-cycle predictions. The log layer
-(:mod:`mipcli.log.pipeline.score`) builds it from a log; tests build it by hand.
+(:func:`mipcli.log.codecs.episode.read_episode`) builds it from a log; tests build it by hand.
 
 Pedestrian states are kept in long ("tidy") form, one row per person and frame, so that 100
 people over 6000 frames are a few flat arrays rather than thousands of objects.
@@ -303,7 +303,44 @@ class Episode:
             self.seed = self.seed if self.seed is not None else self.outcome.seed
 
 
+def robot_path_from_samples(odom: list[tuple[float, ...]], notes: list[str], topic: str) -> RobotPath:
+    """The robot path of odometry samples ``(t s, x m, y m, yaw rad, v m/s)`` in arrival order:
+    non-finite samples left out, a repeated stamp kept once (its last sample), ``v`` NaN when the
+    odometry has no twist but the robot moved. Each such repair adds a note to ``notes`` naming
+    ``topic``."""
+    if not odom:
+        notes.append(f"no robot odometry ({topic} is missing or empty)")
+        return RobotPath(t=[], x=[], y=[], theta=[], v=[])
+    arr = np.asarray(odom, dtype=float)
+    finite = np.isfinite(arr).all(axis=1)
+    if not finite.all():
+        # A NaN or inf pose, yaw or speed would make path length, jerk and irregularity NaN and
+        # drop the sample from distance minima: such samples are left out and the scores marked
+        # partial (the note), never computed from them.
+        bad = int((~finite).sum())
+        notes.append(f"{bad} of {arr.shape[0]} odometry sample(s) on {topic} have NaN/inf values "
+                     f"(first at t={arr[~finite][0, 0]:.3f} s): left out")
+        arr = arr[finite]
+        if arr.shape[0] == 0:
+            notes.append(f"no finite robot odometry on {topic}")
+            return RobotPath(t=[], x=[], y=[], theta=[], v=[])
+    # Equal stamps: keep the last message of each (a re-sent state, not a second instant).
+    _, last = np.unique(arr[::-1, 0], return_index=True)
+    keep = np.sort(arr.shape[0] - 1 - last)
+    if keep.size < arr.shape[0]:
+        notes.append(f"{arr.shape[0] - keep.size} odometry message(s) repeat a stamp: kept the last of each")
+    arr = arr[keep]
+    v = arr[:, 4]
+    moved = np.linalg.norm(np.diff(arr[:, 1:3], axis=0), axis=1).sum() if arr.shape[0] > 1 else 0.0
+    if np.all(v == 0) and moved > 0.1:
+        # Odometry without twist: speeds come from the positions instead.
+        v = np.full_like(v, np.nan)
+    return RobotPath(t=arr[:, 0], x=arr[:, 1], y=arr[:, 2], theta=arr[:, 3], v=v)
+
+
+
 __all__ = [
+    "robot_path_from_samples",
     "Episode",
     "RobotPath",
     "PedestrianStates",

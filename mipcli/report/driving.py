@@ -14,13 +14,10 @@ the planner would have acted differently from what the robot did.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
-from mipcli.log.messages import to_sec
 
 
 @dataclass(frozen=True)
@@ -75,7 +72,8 @@ def who_drove(*, provenance: list[dict[str, Any]], outcome_policy: str = "") -> 
 
 @dataclass
 class PlanCycles:
-    """The planner's decision per cycle (``/mip/plan/candidates``), gathered with :meth:`wrap`.
+    """The planner's decision per cycle (``/mip/plan/candidates``), gathered with :meth:`add`
+    (:func:`mipcli.pipeline.report.record_cycles` feeds it while an episode log is read).
 
     Per cycle: ``t`` (s, the cycle stamp), ``fallback`` (nothing survived the checks: the
     braking trajectory), ``kind`` (the chosen candidate's kind, "" for a fallback),
@@ -96,31 +94,24 @@ class PlanCycles:
     def __len__(self) -> int:
         return len(self.t)
 
-    def add(self, msg: Any) -> None:
-        """Record one ``mip_msgs/msg/PlanCandidates`` message (fields as in docs/topics.md)."""
-        chosen = next((c for c in msg.candidates if c.chosen), None)
-        self.t.append(to_sec(msg.header))
-        self.fallback.append(bool(msg.fallback) or chosen is None)
-        self.kind.append(str(chosen.kind) if chosen is not None else "")
+    def add(self, *, t: float, fallback: bool, kind: str = "", path_t: Any = None, path_x: Any = None,
+            path_y: Any = None) -> None:
+        """Record one cycle: its stamp ``t`` (s), whether it fell back to braking, and the chosen
+        candidate's ``kind`` and path (``path_t`` s, ``path_x``, ``path_y`` m; None for a
+        fallback). :func:`mipcli.log.codecs.planning.plan_cycle_from_msg` reads these from a
+        ``/mip/plan/candidates`` message."""
+        self.t.append(float(t))
+        self.fallback.append(bool(fallback) or path_t is None)
+        self.kind.append(str(kind) if path_t is not None else "")
         start, later = np.nan, np.nan
-        if chosen is not None:
-            t, x, y = (np.asarray(v, dtype=float) for v in (chosen.t, chosen.x, chosen.y))
-            if t.size >= 2:
-                speed = np.hypot(np.diff(x), np.diff(y)) / np.maximum(np.diff(t), 1e-9)
+        if path_t is not None:
+            t_, x, y = (np.asarray(v, dtype=float) for v in (path_t, path_x, path_y))
+            if t_.size >= 2:
+                speed = np.hypot(np.diff(x), np.diff(y)) / np.maximum(np.diff(t_), 1e-9)
                 start = float(speed[0])
-                later = float(speed[min(int(np.searchsorted(t[1:], self.ahead - 1e-9)), speed.size - 1)])
+                later = float(speed[min(int(np.searchsorted(t_[1:], self.ahead - 1e-9)), speed.size - 1)])
         self.start_speed.append(start)
         self.planned_speed.append(later)
-
-    def wrap(self, decoder: Callable[[Any], Any]) -> Callable[[Any], Any]:
-        """A ``plan_decoder`` for :func:`mipcli.log.pipeline.score.read_episode` that records each
-        cycle and then hands the message to ``decoder`` (one decode serves both)."""
-
-        def decode(msg: Any) -> Any:
-            self.add(msg)
-            return decoder(msg)
-
-        return decode
 
     def braked(self) -> np.ndarray:
         r"""(C,) bool: the cycles where the planner braked: a fallback, a chosen ``stop``, or a

@@ -312,7 +312,7 @@ def nuscenes() -> None:
 def sim() -> None:
     from mipcli.cli import main as mip
     from mipcli.log import open_log
-    from mipcli.log.pipeline.detect import evaluate_against_truth
+    from mipcli.pipeline.detect import evaluate_against_truth
 
     print("sim: P / R at 0.3 m vs pedestrians within 20 m hit by >= 5 lidar returns (shipped models, default config)")
     with tempfile.TemporaryDirectory() as tmp:

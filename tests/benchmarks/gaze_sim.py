@@ -21,8 +21,8 @@ import numpy as np
 
 from mipcli.log import LogWriter, open_log
 from mipcli.log import messages as M
-from mipcli.log.pipeline import gaze as gaze_pipeline
-from mipcli.log.pipeline import track as track_pipeline
+from mipcli.pipeline import gaze as gaze_pipeline
+from mipcli.pipeline import track as track_pipeline
 from mipcli.tracking import DetectionNoise, TrackerConfig, noisy_detections
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 
 from mipcli.bench.compare import compare, read_paper_tables, summary
-from mipcli.log.pipeline.score import read_table
+from mipcli.metrics.table import read_table
 
 
 def markdown(frame: pd.DataFrame, *, index: bool = True) -> str:

@@ -34,7 +34,7 @@ import numpy as np
 
 def make_log(path: Path, *, minutes: float, people: int) -> None:
     from mipcli.log import LogWriter
-    from mipcli.log.pipeline.score import write_episode_log
+    from mipcli.log.codecs.episode import write_episode_log
     from mipcli.metrics.synthetic import corridor_episode
 
     episode = corridor_episode(duration=60.0 * minutes, rate=10.0, count=people, seed=0)
@@ -57,7 +57,7 @@ def time_cli(log: Path, out: Path) -> tuple[float, float]:
 
 def time_split(log: Path) -> tuple[float, float, int]:
     from mipcli.log import open_log
-    from mipcli.log.pipeline.score import read_episode
+    from mipcli.log.codecs.episode import read_episode
     from mipcli.metrics import MetricsConfig, score_episode
 
     t0 = time.perf_counter()
@@ -71,7 +71,7 @@ def time_split(log: Path) -> tuple[float, float, int]:
 def time_realised(log: Path, minutes: float) -> tuple[float, int, float]:
     """Wall seconds, instants scored and CPU seconds of the realised IDP/FDP over the first minutes."""
     from mipcli.log import open_log
-    from mipcli.log.pipeline.score import read_episode
+    from mipcli.log.codecs.episode import read_episode
     from mipcli.metrics import realised_disturbance
     from mipcli.metrics.episode import Episode
 

@@ -28,7 +28,7 @@ import pandas as pd
 
 from mipcli.log import LogWriter, open_log
 from mipcli.log import messages as M
-from mipcli.log.pipeline import track as pipeline
+from mipcli.pipeline import track as pipeline
 from mipcli.tracking import DetectionNoise, TrackerConfig, evaluate_tracker, noisy_detections
 from mipcli.trajectories import read_trajectories
 

@@ -13,6 +13,7 @@ import pandas as pd
 
 from mipcli.log.messages import header, new, to_sec
 from mipcli.metrics.score import COLUMNS, NUMERIC_COLUMNS
+from mipcli.metrics.table import rows_to_frame
 
 MSGTYPE = "mip_msgs/msg/EpisodeMetrics"
 TOPIC = "/mip/metrics"
@@ -53,13 +54,6 @@ def msg_to_row(msg: Any) -> dict[str, Any]:
 def msg_time(msg: Any) -> float:
     """Header stamp, s."""
     return to_sec(msg.header)
-
-
-def rows_to_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
-    """Score rows as a DataFrame with the numeric columns as floats."""
-    frame = pd.DataFrame(rows, columns=COLUMNS)
-    frame[NUMERIC_COLUMNS] = frame[NUMERIC_COLUMNS].astype(float)
-    return frame
 
 
 __all__ = ["MSGTYPE", "TOPIC", "row_to_msg", "msg_to_row", "msg_time", "rows_to_frame"]

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mipcli.log.messages import header, new, path_msg, point
+from mipcli.log.messages import header, new, path_msg, point, to_sec
 from mipcli.types import Trajectory
 
 CANDIDATES_MSGTYPE = "mip_msgs/msg/PlanCandidates"
@@ -82,8 +82,6 @@ def _pid_group_fields(groups: dict[str, np.ndarray] | None) -> dict[str, np.ndar
 def candidates_from_msg(msg: Any) -> tuple[pd.DataFrame, dict[str, float]]:
     """(one row per candidate, timings ms by phase) of a ``PlanCandidates`` message. Columns as
     in :attr:`Decision.candidates`, plus ``time`` (the header stamp, s)."""
-    from mipcli.log.messages import to_sec
-
     t = to_sec(msg.header)
     rows = [{
         "time": t, "candidate": int(c.index), "kind": str(c.kind), "face": int(c.face),
@@ -103,14 +101,23 @@ def candidates_from_msg(msg: Any) -> tuple[pd.DataFrame, dict[str, float]]:
 def pid_groups_from_msg(msg: Any) -> pd.DataFrame:
     """One row per PID interaction group of a ``PlanCandidates`` message: ``time``, ``size``,
     ``rounds``, ``converged``, ``ess_min``, ``ess_median`` (empty for logs without them)."""
-    from mipcli.log.messages import to_sec
-
     cols = {"size": "pid_group_size", "rounds": "pid_group_rounds", "converged": "pid_group_converged",
             "ess_min": "pid_group_ess_min", "ess_median": "pid_group_ess_median"}
     data = {k: np.asarray(getattr(msg, f, []) if getattr(msg, f, None) is not None else []) for k, f in cols.items()}
     frame = pd.DataFrame({k: v.astype(bool) if k == "converged" else v for k, v in data.items()})
     frame.insert(0, "time", to_sec(msg.header))
     return frame
+
+
+def plan_cycle_from_msg(msg: Any) -> dict[str, Any]:
+    """One ``PlanCandidates`` message as the keyword arguments of
+    :meth:`mipcli.report.driving.PlanCycles.add`: ``t`` (s), ``fallback``, and the chosen
+    candidate's ``kind`` and path (``path_t``, ``path_x``, ``path_y``; None without a chosen one)."""
+    chosen = next((c for c in msg.candidates if c.chosen), None)
+    cycle: dict[str, Any] = {"t": to_sec(msg.header), "fallback": bool(msg.fallback) or chosen is None}
+    if chosen is not None:
+        cycle.update(kind=str(chosen.kind), path_t=chosen.t, path_x=chosen.x, path_y=chosen.y)
+    return cycle
 
 
 def _color(r: float, g: float, b: float, a: float) -> Any:
@@ -159,6 +166,7 @@ def decision_messages(decision: Any, *, time: float, frame_id: str, include_path
 
 __all__ = [
     "TOPICS",
+    "plan_cycle_from_msg",
     "CANDIDATES_MSGTYPE",
     "decision_messages",
     "candidates_to_msg",

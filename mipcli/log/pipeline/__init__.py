@@ -1,4 +1,5 @@
-"""Log-level drivers of the stages: read a log, call the library on in-memory data, write topics.
+"""Deprecated alias of mipcli.pipeline (moved in issue 17; removed in the next release)."""
 
-One module per stage (``pipeline/<stage>.py``); commands stay thin by calling these.
-"""
+from mipcli._moved import moved
+
+__getattr__, __dir__ = moved("mipcli.log.pipeline", "mipcli.pipeline")
