@@ -20,6 +20,8 @@
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -94,4 +96,21 @@ class OrderGuard:
         return f"dropped out-of-order messages: {parts}"
 
 
-__all__ = ["TimePolicy", "pair_nearest", "OrderGuard"]
+
+class CycleClock:
+    """When planning cycles fall: at the first odometry stamp, then at the first stamp at least
+    1/rate s after the previous cycle's slot (slots advance by the period, so a late stamp does not
+    shift the later ones)."""
+
+    def __init__(self, rate: float) -> None:
+        self.period = 1.0 / rate
+        self.next = -math.inf
+
+    def due(self, t: float) -> bool:
+        """Whether a cycle falls at stamp ``t`` (s); if so, the next slot is booked."""
+        if t + 1e-9 < self.next:
+            return False
+        self.next = max(self.next + self.period, t) if math.isfinite(self.next) else t + self.period
+        return True
+
+__all__ = ["CycleClock", "TimePolicy", "pair_nearest", "OrderGuard"]

@@ -121,3 +121,29 @@ def labels_on_structure(
             cols = r[:, max(b[i] - beams, 0): min(b[i] + beams + 1, n_beams)]
             out[i] = (np.abs(cols - dist[i]) < tolerance).any(axis=1).mean() >= fraction
     return out
+
+
+def detection_counts(detections: np.ndarray, people: np.ndarray, *, points: np.ndarray, origin: np.ndarray,
+                     radius: float = 0.3, max_range: float = 20.0, min_points: int = 5) -> dict[str, int]:
+    """One frame of detections (k, 2) m against the true people (n, 2) m, in the world frame.
+
+    People within ``max_range`` m (horizontal) of the sensor at ``origin`` count (``n_truth``);
+    of those, the ones hit by at least ``min_points`` of the sensor's ``points`` (m, 3) more than
+    0.2 m above the ground within 0.4 m are *visible* (``n_visible``). Detections within
+    ``max_range`` are matched one-to-one to the visible people within ``radius`` m
+    (:func:`match_points`: ``tp``, ``fp``, ``fn``); a detection within ``radius`` of an invisible
+    person and of no visible one is neither TP nor FP."""
+    pts = points[points[:, 2] > 0.2]
+    near = np.hypot(*(people - origin).T) <= max_range
+    people = people[near]
+    hits = np.array([(np.hypot(*(pts[:, :2] - p).T) < 0.4).sum() for p in people], dtype=int)
+    visible = hits >= min_points
+    d = detections
+    d = d[np.hypot(*(d - origin).T) <= max_range] if len(d) else d
+    # Detections of people we do not score (too few returns) are not false alarms.
+    if len(d) and (~visible).any():
+        dist = np.hypot(d[:, None, 0] - people[None, ~visible, 0], d[:, None, 1] - people[None, ~visible, 1]).min(axis=1)
+        near_vis = np.hypot(d[:, None, 0] - people[None, visible, 0], d[:, None, 1] - people[None, visible, 1]).min(axis=1) if visible.any() else np.full(len(d), np.inf)
+        d = d[~((dist <= radius) & (near_vis > radius))]
+    c = match_points(d, people[visible], radius=radius)
+    return {"n_truth": int(near.sum()), "n_visible": int(visible.sum()), "tp": c.tp, "fp": c.fp, "fn": c.fn}

@@ -492,18 +492,16 @@ def evaluate_against_truth(
 ) -> "Any":
     """Score a detected log (``mip detect`` output of a simulated log) against its ground truth.
 
-    For each ``/mip/detections`` message: the nearest ``/sim/pedestrians`` message in time, people
-    within ``max_range`` m (horizontal) of the lidar, of whom those hit by at least ``min_points``
-    lidar returns more than 0.2 m above the ground within 0.4 m are *visible*. Detections with a
-    source in the bit mask ``sources`` are matched one-to-one to the visible people within
-    ``radius`` m (:func:`~mipcli.perception.evaluation.match_points`); detections within radius of
-    an invisible person are neither TP nor FP. Returns a tidy DataFrame, one row per frame: t,
-    n_truth, n_visible, tp, fp, fn.
+    For each ``/mip/detections`` message: the nearest ``/sim/pedestrians`` message in time (within
+    0.05 s) and lidar cloud, counted by :func:`~mipcli.perception.evaluation.detection_counts`
+    (people within ``max_range`` m, those with ``min_points`` returns visible, the detections with a
+    source in the bit mask ``sources`` matched within ``radius`` m). Returns a tidy DataFrame, one
+    row per frame: t, n_truth, n_visible, tp, fp, fn.
     """
     import pandas as pd
 
     from mipcli.log.codecs.perception import detections_from_msg
-    from mipcli.perception.evaluation import match_points
+    from mipcli.perception.evaluation import detection_counts
 
     names = {**TOPICS, **(topics or {})}
     buffer, _ = load_frames(reader, topics=names)
@@ -527,22 +525,10 @@ def evaluate_against_truth(
         k = int(np.argmin(np.abs(cloud_stamps - dets.t * 1e9)))
         cloud = clouds[int(cloud_stamps[k])]
         to_world = buffer.lookup(frame, cloud.frame.lstrip("/"), dets.t).matrix()
-        pts = transform_points(to_world, cloud.xyz)
-        pts = pts[pts[:, 2] > 0.2]
-        origin = to_world[:2, 3]
-        near = np.hypot(*(people - origin).T) <= max_range
-        people = people[near]
-        hits = np.array([(np.hypot(*(pts[:, :2] - p).T) < 0.4).sum() for p in people], dtype=int)
-        visible = hits >= min_points
         if dets.frame != frame:
             dets = dets.transformed(buffer.lookup(frame, dets.frame, dets.t).matrix(), frame=frame)
-        d = dets.positions[(dets.sources & sources) > 0, :2]
-        d = d[np.hypot(*(d - origin).T) <= max_range] if len(d) else d
-        # Detections of people we do not score (too few returns) are not false alarms.
-        if len(d) and (~visible).any():
-            dist = np.hypot(d[:, None, 0] - people[None, ~visible, 0], d[:, None, 1] - people[None, ~visible, 1]).min(axis=1)
-            near_vis = np.hypot(d[:, None, 0] - people[None, visible, 0], d[:, None, 1] - people[None, visible, 1]).min(axis=1) if visible.any() else np.full(len(d), np.inf)
-            d = d[~((dist <= radius) & (near_vis > radius))]
-        c = match_points(d, people[visible], radius=radius)
-        rows.append({"t": dets.t, "n_truth": int(near.sum()), "n_visible": int(visible.sum()), "tp": c.tp, "fp": c.fp, "fn": c.fn})
+        counts = detection_counts(dets.positions[(dets.sources & sources) > 0, :2], people,
+                                  points=transform_points(to_world, cloud.xyz), origin=to_world[:2, 3],
+                                  radius=radius, max_range=max_range, min_points=min_points)
+        rows.append({"t": dets.t, **counts})
     return pd.DataFrame(rows, columns=["t", "n_truth", "n_visible", "tp", "fp", "fn"])

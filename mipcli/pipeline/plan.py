@@ -40,6 +40,7 @@ from mipcli.log.messages import yaw_from_quaternion
 from mipcli.planning.config import PlannerConfig
 from mipcli.planning.planner import Planner
 from mipcli.robot import RobotModel
+from mipcli.timing import CycleClock
 from mipcli.types import Crowd, Observation, RobotState
 
 TOPICS = {
@@ -138,22 +139,6 @@ def _odometry(reader: Any, topic: str) -> list[tuple[int, float, Any]]:
         msg = m.decode()
         out.append((m.log_time_ns, message_stamp_ns(msg, m.log_time_ns) * 1e-9, msg))
     return out
-
-
-class _CycleClock:
-    """When planning cycles fall: at the first odometry stamp, then at the first stamp at least
-    1/rate s after the previous cycle's slot (slots advance by the period, so a late stamp does not
-    shift the later ones)."""
-
-    def __init__(self, rate: float) -> None:
-        self.period = 1.0 / rate
-        self.next = -math.inf
-
-    def due(self, t: float) -> bool:
-        if t + 1e-9 < self.next:
-            return False
-        self.next = max(self.next + self.period, t) if math.isfinite(self.next) else t + self.period
-        return True
 
 
 def _robot_state(msg: Any, t: float, robot: RobotModel, world_pose: tuple[float, float, float] | None) -> RobotState:
@@ -259,8 +244,8 @@ def run(
 
     planner = Planner(cfg, robot)
     odom_frame_ok = True
-    clock = _CycleClock(rate)
-    counter = _CycleClock(rate)
+    clock = CycleClock(rate)
+    counter = CycleClock(rate)
     cycles_due = sum(counter.due(t) for _, t, _ in odom)
     cycles_done = 0
     if on_cycle is not None:  # the total before the first cycle, which may take a while

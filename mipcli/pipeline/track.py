@@ -29,6 +29,7 @@ from mipcli.log.codecs.tracking import tracks_to_msg
 from mipcli.log.frames import load_transforms, message_stamp_ns, world_frame
 from mipcli.tf import Transform, TransformBuffer, TransformError
 from mipcli.timing import OrderGuard
+from mipcli.tracking.evaluation import rows_within_range, score_tracks  # noqa: F401 - score_tracks is this runner's API
 from mipcli.tracking.tracker import Tracker, TrackerConfig
 
 DETECTIONS_MSGTYPE = "mip_msgs/msg/DetectionArray"
@@ -243,37 +244,6 @@ def tracks_table(reader: Any, *, topic: str = "/mip/tracks") -> "pd.DataFrame":
         columns=["id", "frame", "t_s", "x_m", "y_m", "vx_mps", "vy_mps"])
 
 
-def score_tracks(
-    tracks: "pd.DataFrame", truth: "pd.DataFrame", *, match_distance: float = 0.5, time_tolerance: float = 0.05,
-    region: "Callable[[np.ndarray], np.ndarray] | None" = None, frame_times: "pd.Series | None" = None,
-) -> "pd.DataFrame":
-    """MOT metrics (:func:`mipcli.tracking.mot_metrics`) of a tracks table against a truth table
-    sampled at other times: each tracks frame is paired with the truth frame nearest in time
-    (within ``time_tolerance`` s, :func:`mipcli.timing.pair_nearest`); unpaired tracks frames are
-    left out. ``region`` (xy (n, 2) -> bool (n,)), when given, keeps only the ground truth a sensor
-    can see (e.g. within the detector's range), so people it never saw do not count as misses.
-    ``frame_times`` (time per tracks frame) includes frames without any track, which the table
-    cannot show (default: the frames of ``tracks``)."""
-    import pandas as pd
-
-    from mipcli.timing import pair_nearest
-    from mipcli.tracking.metrics import mot_metrics
-
-    t_truth = truth.groupby("frame", sort=True)["t_s"].first()
-    if frame_times is not None:
-        t_tracks = frame_times.sort_index()
-    else:
-        t_tracks = tracks.groupby("frame", sort=True)["t_s"].first() if len(tracks) else pd.Series(dtype=float)
-    # The frames to score are the tracker's output instants (one per detection message).
-    pair = pair_nearest(t_tracks.to_numpy(float), t_truth.to_numpy(float), tolerance=time_tolerance)
-    mapping = {f: int(t_truth.index[j]) for f, j in zip(t_tracks.index.tolist(), pair.tolist()) if j >= 0}
-    hyp = tracks[tracks["frame"].isin(list(mapping))].assign(frame=lambda d: d["frame"].map(mapping))
-    gt = truth[truth["frame"].isin(set(mapping.values()))]
-    if region is not None and len(gt):
-        gt = gt[np.asarray(region(gt[["x_m", "y_m"]].to_numpy(float)), dtype=bool)]
-    return mot_metrics(truth=gt, tracks=hyp, match_distance=match_distance)
-
-
 def within_range(
     table: "pd.DataFrame", reader: Any, *, max_range: float, frame: str, robot_frame: str = "base_link",
     topics: dict[str, str] | None = None,
@@ -281,16 +251,12 @@ def within_range(
     """The rows of a trajectory table (truth or tracks) within ``max_range`` m of the robot
     (``robot_frame`` in ``frame``, from the log's tf/odometry at each row's time): what a sensor of
     that range could see. Rows at times without a robot pose are dropped."""
-    truth = table
     buffer, _ = load_frames(reader, topics=topics)
-    keep = np.zeros(len(truth), dtype=bool)
-    xy = truth[["x_m", "y_m"]].to_numpy(float)
-    times = truth["t_s"].to_numpy(float)
-    for t in np.unique(times):
-        rows = np.flatnonzero(times == t)
+
+    def robot_at(t: float) -> np.ndarray | None:
         try:
-            robot = buffer.lookup(frame, robot_frame, float(t)).translation[:2]
+            return buffer.lookup(frame, robot_frame, t).translation[:2]
         except TransformError:
-            continue
-        keep[rows] = np.hypot(*(xy[rows] - robot).T) <= max_range
-    return truth[keep]
+            return None
+
+    return rows_within_range(table, robot_at, max_range=max_range)

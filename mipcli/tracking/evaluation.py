@@ -10,11 +10,13 @@ with ``seed``, so a run is reproducible.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
+from mipcli.timing import pair_nearest
 from mipcli.tracking.metrics import mot_metrics, split_by_frame
 from mipcli.tracking.tracker import Tracker, TrackerConfig
 
@@ -103,3 +105,46 @@ def evaluate_tracker(
     row.insert(2, "false_alarms_per_frame", noise.false_alarms_per_frame)
     row["seed"] = seed
     return row
+
+
+def score_tracks(
+    tracks: pd.DataFrame, truth: pd.DataFrame, *, match_distance: float = 0.5, time_tolerance: float = 0.05,
+    region: Callable[[np.ndarray], np.ndarray] | None = None, frame_times: pd.Series | None = None,
+) -> pd.DataFrame:
+    """MOT metrics (:func:`mipcli.tracking.mot_metrics`) of a tracks table against a truth table
+    sampled at other times: each tracks frame is paired with the truth frame nearest in time
+    (within ``time_tolerance`` s, :func:`mipcli.timing.pair_nearest`); unpaired tracks frames are
+    left out. ``region`` (xy (n, 2) -> bool (n,)), when given, keeps only the ground truth a sensor
+    can see (e.g. within the detector's range), so people it never saw do not count as misses.
+    ``frame_times`` (time per tracks frame) includes frames without any track, which the table
+    cannot show (default: the frames of ``tracks``)."""
+    t_truth = truth.groupby("frame", sort=True)["t_s"].first()
+    if frame_times is not None:
+        t_tracks = frame_times.sort_index()
+    else:
+        t_tracks = tracks.groupby("frame", sort=True)["t_s"].first() if len(tracks) else pd.Series(dtype=float)
+    # The frames to score are the tracker's output instants (one per detection message).
+    pair = pair_nearest(t_tracks.to_numpy(float), t_truth.to_numpy(float), tolerance=time_tolerance)
+    mapping = {f: int(t_truth.index[j]) for f, j in zip(t_tracks.index.tolist(), pair.tolist()) if j >= 0}
+    hyp = tracks[tracks["frame"].isin(list(mapping))].assign(frame=lambda d: d["frame"].map(mapping))
+    gt = truth[truth["frame"].isin(set(mapping.values()))]
+    if region is not None and len(gt):
+        gt = gt[np.asarray(region(gt[["x_m", "y_m"]].to_numpy(float)), dtype=bool)]
+    return mot_metrics(truth=gt, tracks=hyp, match_distance=match_distance)
+
+
+def rows_within_range(table: pd.DataFrame, robot_at: Callable[[float], np.ndarray | None], *,
+                      max_range: float) -> pd.DataFrame:
+    """The rows of a trajectory table (``t_s``, ``x_m``, ``y_m``) within ``max_range`` m of the
+    robot, whose position (m) at time t (s) is ``robot_at(t)`` (None where unknown: those rows
+    are dropped): what a sensor of that range could see."""
+    keep = np.zeros(len(table), dtype=bool)
+    xy = table[["x_m", "y_m"]].to_numpy(float)
+    times = table["t_s"].to_numpy(float)
+    for t in np.unique(times):
+        rows = np.flatnonzero(times == t)
+        robot = robot_at(float(t))
+        if robot is None:
+            continue
+        keep[rows] = np.hypot(*(xy[rows] - robot).T) <= max_range
+    return table[keep]

@@ -4,4 +4,5 @@ mipcli.pipeline.report, the raw-CDR readers mipcli.log.codecs.fast."""
 
 from mipcli._moved import moved
 
-__getattr__, __dir__ = moved("mipcli.log.pipeline.score", "mipcli.pipeline.score", "mipcli.log.codecs.episode", "mipcli.pipeline.report", "mipcli.metrics.table", "mipcli.log.codecs.fast")
+__getattr__, __dir__ = moved("mipcli.log.pipeline.score", "mipcli.log.codecs.episode", "mipcli.metrics.table", "mipcli.pipeline.score",
+                             "mipcli.pipeline.report", "mipcli.log.codecs.fast")
