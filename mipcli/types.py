@@ -8,7 +8,7 @@ header-stamp time base).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
@@ -79,6 +79,13 @@ class Crowd:
     @classmethod
     def empty(cls) -> "Crowd":
         return cls(ids=np.empty(0), positions=np.empty((0, 2)), velocities=np.empty((0, 2)))
+
+    def advanced(self, dt: float) -> "Crowd":
+        """The crowd ``dt`` s later at constant velocity: positions + velocities * dt (m); the
+        crowd itself for dt <= 0 or nobody (a stale tracks message brought to a planning cycle)."""
+        if dt <= 0 or len(self) == 0:
+            return self
+        return replace(self, positions=self.positions + self.velocities * dt)
 
     def subset(self, mask: np.ndarray) -> "Crowd":
         idx = np.flatnonzero(np.asarray(mask))

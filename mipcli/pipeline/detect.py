@@ -34,6 +34,7 @@ from mipcli.log.codecs.perception import (
     camera_from_msg,
     cloud_from_msg,
     detections_to_msg,
+    image_detections_from_msg,
     image_from_msg,
     scan_from_msg,
 )
@@ -354,10 +355,9 @@ class _State:
             self.note("camera_tf", f"{topic}: no transform from {frame} to {ref} at {t:.3f} s; image skipped")
             return None
         if role == "boxes":
-            b = np.array([(d.u_min, d.v_min, d.u_max, d.v_max) for d in m.detections], dtype=float).reshape(-1, 4)
-            s = np.array([d.score for d in m.detections], dtype=float)
-            keep = np.array([d.label in ("person", "rider", "") for d in m.detections], dtype=bool).reshape(-1)
-            boxes = ImageBoxes(boxes=b[keep], scores=s[keep], frame=frame, t=t)
+            d = image_detections_from_msg(m)
+            keep = np.array([label in ("person", "rider", "") for label in d["labels"]], dtype=bool).reshape(-1)
+            boxes = ImageBoxes(boxes=d["boxes"][keep], scores=d["scores"][keep], frame=frame, t=t)
         else:
             self.images_seen += 1
             if (self.images_seen - 1) % max(self.config.camera_every, 1):

@@ -33,7 +33,7 @@ from mipcli.awareness.gaze import AwarenessConfig, AwarenessMemory, assess_aware
 from mipcli.errors import DataError
 from mipcli.log.codecs.awareness import MSGTYPE as AWARENESS_MSGTYPE
 from mipcli.log.codecs.awareness import awareness_to_msg
-from mipcli.log.codecs.perception import camera_from_msg, image_from_msg
+from mipcli.log.codecs.perception import camera_from_msg, image_detections_from_msg, image_from_msg
 from mipcli.log.codecs.tracking import MSGTYPE as TRACKS_MSGTYPE
 from mipcli.log.codecs.tracking import crowd_from_msg
 from mipcli.log.frames import message_stamp_ns
@@ -219,10 +219,9 @@ def run(
                 keep = np.array([c != "unknown" for c in classes], dtype=bool)
                 idx, rel, classes = visible[keep], rel[keep], classes[keep]
             else:
-                dets = msg.detections
-                det_boxes = np.array([[d.u_min, d.v_min, d.u_max, d.v_max] for d in dets], dtype=float).reshape(-1, 4)
-                face = np.array([d.face_yaw for d in dets], dtype=float)
-                pair = match_boxes(boxes[visible], det_boxes, min_iou=config.projection.min_iou)
+                dets = image_detections_from_msg(msg)
+                face = dets["face_yaw"]
+                pair = match_boxes(boxes[visible], dets["boxes"], min_iou=config.projection.min_iou)
                 ok = pair >= 0
                 idx = visible[ok]
                 rel = face[pair[ok]]

@@ -152,12 +152,6 @@ def _robot_state(msg: Any, t: float, robot: RobotModel, world_pose: tuple[float,
     return RobotState(t=t, x=x, y=y, theta=yaw, v=v, omega=omega, steer=steer)
 
 
-def _advance(crowd: Crowd, dt: float) -> Crowd:
-    if dt <= 0 or len(crowd) == 0:
-        return crowd
-    return replace(crowd, positions=crowd.positions + crowd.velocities * dt)
-
-
 def run(
     reader: Any,
     writer: Any,
@@ -305,7 +299,7 @@ def run(
                 crowd = crowd_from_msg(crowd_msg[1])
                 if aware_msg is not None:
                     crowd = apply_awareness_msg(crowd, aware_msg)
-            crowd = _advance(crowd, t - crowd_msg[0])
+            crowd = crowd.advanced(t - crowd_msg[0])
         if fixed_goal is not None:
             goal_xy = fixed_goal
         else:

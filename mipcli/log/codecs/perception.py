@@ -254,3 +254,16 @@ def detections_from_msg(msg: Any) -> Detections3D:
         frame=str(msg.header.frame_id),
         t=to_sec(msg.header),
     )
+
+
+def image_detections_from_msg(msg: Any) -> dict[str, np.ndarray]:
+    """An ``mip_msgs/ImageDetections`` message as arrays: ``boxes`` (n, 4) px (u_min, v_min,
+    u_max, v_max), ``scores`` (n,), ``labels`` (n,) str, ``face_yaw`` (n,) rad relative to the
+    line of sight (NaN: face not visible)."""
+    d = msg.detections
+    return {
+        "boxes": np.array([(x.u_min, x.v_min, x.u_max, x.v_max) for x in d], dtype=float).reshape(-1, 4),
+        "scores": np.array([x.score for x in d], dtype=float),
+        "labels": np.array([str(x.label) for x in d], dtype=object),
+        "face_yaw": np.array([x.face_yaw for x in d], dtype=float),
+    }
