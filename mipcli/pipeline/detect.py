@@ -428,6 +428,16 @@ def collect_training(
             warn(f"{reader.display}: no {names['scan']}; training on its LaserScan topics {', '.join(sorted(scan_topics))}")
     if not wanted:
         raise DataError(f"{reader.display}: no {names['lidar']} or {names['scan']} to train on")
+
+    def truth_in(sensor_frame: str, t: float) -> np.ndarray | None:
+        """The true people (n, 2) in the sensor's frame at t, from the nearest truth message
+        within the sync tolerance (None without one)."""
+        j = _nearest(truth_times, t, tol)
+        if j < 0:
+            return None
+        frame, pts = truth[j]
+        return transform_points(buffer.lookup(sensor_frame.lstrip("/"), frame, t).matrix(), pts)[:, :2]
+
     for m in reader.messages(topics=wanted):
         msg = m.decode()
         t = message_stamp_ns(msg, m.log_time_ns) * 1e-9
@@ -436,12 +446,9 @@ def collect_training(
                 cloud = cloud_from_msg(msg)
                 people = None
                 if not negatives:
-                    j = _nearest(truth_times, t, tol)
-                    if j < 0:
+                    people = truth_in(cloud.frame, t)
+                    if people is None:
                         continue
-                    frame, pts = truth[j]
-                    pose = buffer.lookup(cloud.frame.lstrip("/"), frame, t).matrix()
-                    people = transform_points(pose, pts)[:, :2]
                 add_cloud_examples(lidar_set, cloud, people, config=config.lidar, labels=labels)
             else:
                 scan = scan_from_msg(msg)
@@ -450,12 +457,9 @@ def collect_training(
                 if leg_from_truth:
                     # No leg annotations (a simulator log): a segment near a person is one of
                     # their legs.
-                    j = _nearest(truth_times, t, tol)
-                    if j < 0:
+                    people = truth_in(scan.frame, t)
+                    if people is None:
                         continue
-                    frame, pts = truth[j]
-                    pose = buffer.lookup(scan.frame.lstrip("/"), frame, t).matrix()
-                    people = transform_points(pose, pts)[:, :2]
                     scan_labels = labels
                 elif not negatives:
                     j = _nearest(leg_times, m.log_time_ns * 1e-9, tol)
