@@ -1,7 +1,8 @@
 """mip: minimally-intrusive navigation in dense crowds.
 
 The library lives in this package; every stage works on plain in-memory data and can be used
-without the command line. Only :mod:`mipcli.log` knows MCAP and ROS message types.
+without the command line. Only :mod:`mipcli.log` knows MCAP and ROS message types;
+:mod:`mipcli.pipeline` runs each stage over a log through it.
 """
 
 from importlib.metadata import PackageNotFoundError, version

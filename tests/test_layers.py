@@ -13,8 +13,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 REPO = Path(__file__).resolve().parent.parent
 MIPCLI = REPO / "mipcli"
 LOG, PIPELINE, BENCH, COMMANDS, CLI = "mipcli.log", "mipcli.pipeline", "mipcli.bench", "mipcli.commands", "mipcli.cli"

@@ -23,10 +23,12 @@ from mipcli.errors import DataError, InputError
 from mipcli.geometry import StaticMap
 from mipcli.log.messages import to_ns, yaw_from_quaternion
 from mipcli.log.reader import LogReader, Message
-from mipcli.tf import Transform, TransformBuffer
+from mipcli.tf import Transform, TransformBuffer, TransformError
 
 TF_TOPICS = ("/tf", "/tf_static")
 MAP_TOPIC = "/map"
+# The topics load_frames reads, by role (a runner passes its remapped names; other roles are ignored).
+FRAME_TOPICS = {"tf": "/tf", "tf_static": "/tf_static", "odom": "/odom"}
 
 
 def message_stamp_ns(msg: Any, log_time_ns: int) -> int:
@@ -69,6 +71,47 @@ def load_transforms(
             raise DataError(f"topic {m.topic} has type {m.msgtype}, expected tf2_msgs/msg/TFMessage")
         add_tf_message(buffer, m.decode(), static=m.topic.endswith("_static"), log_time_ns=m.log_time_ns)
     return buffer
+
+
+def load_frames(reader: Any, *, topics: dict[str, str] | None = None) -> tuple[TransformBuffer, str]:
+    """The log's transform buffer (``/tf``, ``/tf_static``, plus the odometry edge
+    ``header.frame_id -> child_frame_id`` of ``/odom`` where tf lacks it) and its world frame
+    (:func:`world_frame`). ``topics`` renames the roles of :data:`FRAME_TOPICS` (a runner passes
+    all its names; other roles are ignored)."""
+    names = {**FRAME_TOPICS, **(topics or {})}
+    buffer = load_transforms(reader, topics=(names["tf"], names["tf_static"]))
+    if names["odom"] in reader.topics:
+        add_odometry(buffer, reader, topic=names["odom"])
+    return buffer, world_frame(reader, buffer)
+
+
+def add_odometry(buffer: TransformBuffer, reader: Any, *, topic: str = "/odom") -> int:
+    """Add the poses of a nav_msgs/Odometry topic as the dynamic edge ``frame_id -> child_frame_id``
+    unless tf already has a parent for the child (then tf's samples are kept). Returns the samples
+    added."""
+    added = 0
+    kept: dict[str, bool] = {}
+    for m in reader.messages(topics=[topic]):
+        msg = m.decode()
+        parent, child = str(msg.header.frame_id).lstrip("/"), str(msg.child_frame_id).lstrip("/")
+        if not parent or not child or parent == child:
+            continue
+        if child not in kept:
+            kept[child] = buffer.parent(child) is None
+        if not kept[child]:
+            continue
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        rotation = np.array([q.x, q.y, q.z, q.w])
+        if not (np.isfinite(rotation).all() and np.linalg.norm(rotation) > 1e-9 and np.isfinite([p.x, p.y, p.z]).all()):
+            continue
+        try:
+            buffer.set_transform(parent, child, message_stamp_ns(msg, m.log_time_ns) * 1e-9,
+                                 Transform(np.array([p.x, p.y, p.z]), rotation))
+        except TransformError:
+            kept[child] = False
+            continue
+        added += 1
+    return added
 
 
 def world_frame(reader: LogReader, buffer: TransformBuffer | None = None) -> str:
@@ -178,6 +221,9 @@ def load_static_map(
 
 __all__ = [
     "TF_TOPICS",
+    "FRAME_TOPICS",
+    "load_frames",
+    "add_odometry",
     "MAP_TOPIC",
     "message_stamp_ns",
     "message_stamp",

@@ -1,4 +1,9 @@
-"""Log-level drivers of the stages: read a log, call the library on in-memory data, write topics.
+"""The stage runners: one module per subcommand that runs a stage over a log (detect, track, gaze,
+flowmap, plan, simulate, score, report).
 
-One module per stage (``pipeline/<stage>.py``); commands stay thin by calling these.
+Each reads its inputs through :mod:`mipcli.log` (messages decoded by :mod:`mipcli.log.codecs`),
+calls its stage on in-memory data, and writes through :mod:`mipcli.log`; what it computes
+beyond moving data lives in the stage's package. Commands stay thin by calling these; the flow
+is one way, ``commands -> pipeline -> stage`` and ``pipeline -> log`` (docs/architecture.md,
+"Layers"; tests/test_layers.py).
 """

@@ -38,9 +38,8 @@ from mipcli.log.codecs.perception import (
     image_from_msg,
     scan_from_msg,
 )
-from mipcli.log.frames import message_stamp_ns, static_map_from_log
+from mipcli.log.frames import load_frames, message_stamp_ns, static_map_from_log
 from mipcli.pipeline.sensor_topics import auto_camera, auto_topic
-from mipcli.pipeline.track import load_frames
 from mipcli.perception.detector import CameraView, DetectConfig, PedestrianDetector, make_camera_detector
 from mipcli.perception.projection import transform_points
 from mipcli.perception.training import LabelConfig, TrainingSet, add_cloud_examples, add_scan_examples

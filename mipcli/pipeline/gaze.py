@@ -1,7 +1,7 @@
 """``mip gaze`` on a log: tracks (+ camera) -> awareness per track (docs/perception.md, "Gaze and
 awareness").
 
-One pass after the transforms are loaded (:func:`mipcli.pipeline.track.load_frames`). The
+One pass after the transforms are loaded (:func:`mipcli.log.frames.load_frames`). The
 newest ``/mip/tracks`` message is kept; each camera message is paired with it:
 
 - ``/camera/detections`` (mip_msgs/ImageDetections, e.g. the simulator's): every tracked person is
@@ -36,9 +36,8 @@ from mipcli.log.codecs.awareness import awareness_to_msg
 from mipcli.log.codecs.perception import camera_from_msg, image_detections_from_msg, image_from_msg
 from mipcli.log.codecs.tracking import MSGTYPE as TRACKS_MSGTYPE
 from mipcli.log.codecs.tracking import crowd_from_msg
-from mipcli.log.frames import message_stamp_ns
+from mipcli.log.frames import load_frames, message_stamp_ns
 from mipcli.pipeline.sensor_topics import auto_camera
-from mipcli.pipeline.track import load_frames
 from mipcli.tf import TransformError
 
 TOPICS = {

@@ -1,6 +1,6 @@
 """``mip plan`` on a log: replay it and plan at every cycle (docs/method.md, "Planner").
 
-Pass 1 reads the transforms (:func:`mipcli.pipeline.track.load_frames`), the static map
+Pass 1 reads the transforms (:func:`mipcli.log.frames.load_frames`), the static map
 (``/map``), the goals (``/goal_pose``) and the odometry. Pass 2 streams every message through to
 the output; at each planning cycle (every 1/``rate`` s of odometry stamps) it builds an
 :class:`~mipcli.types.Observation` from the newest odometry (the robot pose brought into the
@@ -35,7 +35,7 @@ from mipcli.log.codecs import planning as plan_codec
 from mipcli.log.codecs.awareness import apply_awareness_msg
 from mipcli.log.codecs.sim import crowd_from_person_array
 from mipcli.log.codecs.tracking import crowd_from_msg
-from mipcli.log.frames import message_stamp_ns, static_map_from_log
+from mipcli.log.frames import load_frames, message_stamp_ns, static_map_from_log
 from mipcli.log.messages import yaw_from_quaternion
 from mipcli.planning.config import PlannerConfig
 from mipcli.planning.planner import Planner
@@ -190,9 +190,6 @@ def run(
     odom = _odometry(reader, names["odom"])
     if not odom:
         raise DataError(f"{names['odom']} has no messages")
-
-    from mipcli.pipeline.track import load_frames
-
     buffer, world = load_frames(reader, topics={"tf": names["tf"], "tf_static": names["tf_static"], "odom": names["odom"]})
     if static_map is None:
         static_map = static_map_from_log(reader, topic=names["map"])

@@ -26,8 +26,8 @@ from mipcli.errors import DataError
 from mipcli.log.codecs.perception import detections_from_msg
 from mipcli.log.codecs.tracking import MSGTYPE as TRACKS_MSGTYPE
 from mipcli.log.codecs.tracking import tracks_to_msg
-from mipcli.log.frames import load_transforms, message_stamp_ns, world_frame
-from mipcli.tf import Transform, TransformBuffer, TransformError
+from mipcli.log.frames import add_odometry, load_frames, message_stamp_ns  # noqa: F401 - add_odometry: this runner's API before
+from mipcli.tf import TransformError
 from mipcli.timing import OrderGuard
 from mipcli.tracking.evaluation import rows_within_range, score_tracks  # noqa: F401 - score_tracks is this runner's API
 from mipcli.tracking.tracker import Tracker, TrackerConfig
@@ -58,46 +58,6 @@ class TrackSummary:
     warnings: list[str] = field(default_factory=list)
     tracks: Any = None  # the tracks as a trajectory table when run(..., collect=True)
     frame_times: Any = None  # and the time (s) of every tracks frame, a Series indexed by frame
-
-
-def load_frames(reader: Any, *, topics: dict[str, str] | None = None) -> tuple[TransformBuffer, str]:
-    """The log's transform buffer (``/tf``, ``/tf_static``, plus the odometry edge
-    ``header.frame_id -> child_frame_id`` of ``/odom`` where tf lacks it) and its world frame
-    (:func:`mipcli.log.frames.world_frame`)."""
-    names = {**TOPICS, **(topics or {})}
-    buffer = load_transforms(reader, topics=(names["tf"], names["tf_static"]))
-    if names["odom"] in reader.topics:
-        add_odometry(buffer, reader, topic=names["odom"])
-    return buffer, world_frame(reader, buffer)
-
-
-def add_odometry(buffer: TransformBuffer, reader: Any, *, topic: str = "/odom") -> int:
-    """Add the poses of a nav_msgs/Odometry topic as the dynamic edge ``frame_id -> child_frame_id``
-    unless tf already has a parent for the child (then tf's samples are kept). Returns the samples
-    added."""
-    added = 0
-    kept: dict[str, bool] = {}
-    for m in reader.messages(topics=[topic]):
-        msg = m.decode()
-        parent, child = str(msg.header.frame_id).lstrip("/"), str(msg.child_frame_id).lstrip("/")
-        if not parent or not child or parent == child:
-            continue
-        if child not in kept:
-            kept[child] = buffer.parent(child) is None
-        if not kept[child]:
-            continue
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        rotation = np.array([q.x, q.y, q.z, q.w])
-        if not (np.isfinite(rotation).all() and np.linalg.norm(rotation) > 1e-9 and np.isfinite([p.x, p.y, p.z]).all()):
-            continue
-        try:
-            buffer.set_transform(parent, child, message_stamp_ns(msg, m.log_time_ns) * 1e-9,
-                                 Transform(np.array([p.x, p.y, p.z]), rotation))
-        except TransformError:
-            kept[child] = False
-            continue
-        added += 1
-    return added
 
 
 def run(
