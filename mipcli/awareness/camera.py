@@ -12,10 +12,12 @@ these predicted boxes by a minimum-cost assignment on ``1 - IoU``, pairs below `
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from mipcli.awareness.faces import head_class_of_yaw
 from mipcli.perception.projection import CameraModel
 
 
@@ -76,3 +78,33 @@ def match_boxes(predicted: np.ndarray, detected: np.ndarray, *, min_iou: float =
     keep = iou[rows, cols] >= min_iou
     out[rows[keep]] = cols[keep]
     return out
+
+
+def heads_in_image(estimator: Any, image: np.ndarray, boxes: np.ndarray,
+                   visible: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Head yaws that ``estimator`` (a :class:`~mipcli.awareness.faces.HeadOrientationEstimator`)
+    reads in ``image`` inside the predicted ``boxes`` (n, 4) px of the tracks ``visible`` (indices):
+    (track indices, yaw relative to the line of sight rad, head class), heads of class "unknown"
+    left out."""
+    b = boxes[visible]
+    xywh = np.column_stack([b[:, 0], b[:, 1], b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]])
+    observed = estimator.observe(image, xywh)
+    rel = np.array([o.yaw for o in observed], dtype=float)
+    classes = np.array([o.head_class for o in observed], dtype=object)
+    keep = np.array([c != "unknown" for c in classes], dtype=bool)
+    return visible[keep], rel[keep], classes[keep]
+
+
+def heads_from_detections(boxes: np.ndarray, visible: np.ndarray, detected: np.ndarray, face_yaw: np.ndarray, *,
+                          min_iou: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Head yaws of a camera detector's boxes ``detected`` (m, 4) px with their ``face_yaw`` (m,)
+    rad (NaN: no face), given to the tracks ``visible`` whose predicted ``boxes`` they overlap
+    (:func:`match_boxes`, IoU >= ``min_iou``): (track indices, relative yaw rad, head class of
+    :func:`~mipcli.awareness.faces.head_class_of_yaw`), tracks without a face left out."""
+    pair = match_boxes(boxes[visible], detected, min_iou=min_iou)
+    ok = pair >= 0
+    idx = visible[ok]
+    rel = face_yaw[pair[ok]]
+    seen = np.isfinite(rel)
+    idx, rel = idx[seen], rel[seen]
+    return idx, rel, head_class_of_yaw(rel)

@@ -26,8 +26,8 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from mipcli.awareness.camera import ProjectionConfig, match_boxes, project_people
-from mipcli.awareness.faces import FaceConfig, HeadOrientationEstimator, head_class_of_yaw, world_head_yaw
+from mipcli.awareness.camera import ProjectionConfig, heads_from_detections, heads_in_image, project_people
+from mipcli.awareness.faces import FaceConfig, HeadOrientationEstimator, world_head_yaw
 from mipcli.awareness.evaluation import score_awareness  # noqa: F401 - this runner's API
 from mipcli.awareness.gaze import AwarenessConfig, AwarenessMemory, assess_awareness
 from mipcli.errors import DataError
@@ -210,23 +210,11 @@ def run(
                 last_image_t = t_cam
                 if estimator is None:
                     estimator = HeadOrientationEstimator(config.faces)
-                b = boxes[visible]
-                xywh = np.column_stack([b[:, 0], b[:, 1], b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]])
-                observed = estimator.observe(image, xywh)
-                rel = np.array([o.yaw for o in observed], dtype=float)
-                classes = np.array([o.head_class for o in observed], dtype=object)
-                keep = np.array([c != "unknown" for c in classes], dtype=bool)
-                idx, rel, classes = visible[keep], rel[keep], classes[keep]
+                idx, rel, classes = heads_in_image(estimator, image, boxes, visible)
             else:
                 dets = image_detections_from_msg(msg)
-                face = dets["face_yaw"]
-                pair = match_boxes(boxes[visible], dets["boxes"], min_iou=config.projection.min_iou)
-                ok = pair >= 0
-                idx = visible[ok]
-                rel = face[pair[ok]]
-                seen = np.isfinite(rel)
-                idx, rel = idx[seen], rel[seen]
-                classes = head_class_of_yaw(rel)
+                idx, rel, classes = heads_from_detections(boxes, visible, dets["boxes"], dets["face_yaw"],
+                                                          min_iou=config.projection.min_iou)
             if idx.size:
                 world = world_head_yaw(positions=positions[idx], camera_xy=cam_xy, relative_yaw=rel)
                 for i, yaw, cls in zip(crowd.ids[idx].tolist(), world.tolist(), classes.tolist()):
