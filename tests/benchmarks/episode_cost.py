@@ -120,7 +120,7 @@ def flow_hook(clock: Clock, warm: dict[str, float], *, predict: bool = True):
 def run(scenario: str, *, policy: str, seed: int, duration: float, sensors: tuple[str, ...], tracker: str, tmp: Path,
         counterfactual: bool = False):
     from mipcli.log import LogWriter
-    from mipcli.log.pipeline.simulate import write_episode
+    from mipcli.pipeline.simulate import write_episode
     from mipcli.policies import make_policy
 
     clock = Clock()
