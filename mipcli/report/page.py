@@ -15,7 +15,7 @@ from mipcli.metrics.aggregate import RATE_COLUMNS, summarise_scores
 from mipcli.metrics.disturbance import disturbance_rank_correlation
 from mipcli.metrics.episode import Episode
 from mipcli.metrics.score import NUMERIC_COLUMNS, EpisodeScore
-from mipcli.report import plots
+from mipcli.report import ablation, plots
 from mipcli.report.driving import Driving, PlanCycles
 from mipcli.report.tables import (
     EXTRA_GROUPS,
@@ -87,7 +87,8 @@ def summary_report(*, scores: pd.DataFrame, folder: Path, title: str = "mip repo
     """The report of many episodes: the paper-layout tables (scenario x method, mean [95 %
     interval], best per scenario in bold; one table per paper table the scenarios belong in: II
     without the minor counterflow, III with it, IV open terrain, then any other scenarios), the extra metrics, the rank correlation of
-    predicted and true disturbance, the metric distributions per method and a list of partial or
+    predicted and true disturbance, for sweep variants the ablation figures
+    (:mod:`mipcli.report.ablation`), the metric distributions per method and a list of partial or
     incomplete episodes."""
     folder.mkdir(parents=True, exist_ok=True)
     blocks_h, blocks_m = [], []
@@ -119,6 +120,13 @@ def summary_report(*, scores: pd.DataFrame, folder: Path, title: str = "mip repo
         blocks_h.append(h)
         blocks_m.append(m)
     figures = []
+    if ablation.has_sweeps(scores):  # methods like mip@robot.max_speed=1.5 (mip bench --sweep)
+        section = ablation.ablation_section(scores, folder=folder)
+        h, m = (_table_blocks("Ablation", section.table, section.note) if section.table is not None
+                else (f"<h2>Ablation</h2>\n<p class=\"note\">{html.escape(section.note)}</p>", f"## Ablation\n\n{section.note}\n\n"))
+        blocks_h.append(h)
+        blocks_m.append(m)
+        figures.extend(section.figures)  # drawn under the table, before the distributions
     # 0/1 outcomes have no distribution worth a box: their rates are in the table.
     per_episode = [(c.metric, c.title) for c in PAPER_TABLE + EXTRA_TABLE if c.metric not in RATE_COLUMNS]
     dist = plots.distribution_figure(scores=scores, metrics=per_episode)
