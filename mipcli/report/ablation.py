@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
 from mipcli.errors import DataError
 from mipcli.metrics.aggregate import mean_interval, wilson_interval
@@ -60,6 +61,8 @@ REQUIRED_COLUMNS = ("scenario", "policy", "success", "timeout", "collision", "ex
                     "frontal_interactions")
 _COLOURS = {"success": "#55a868", "timeout": "#dd8452", "collision": "#c44e52", "execution_time_s": "#4c72b0",
             "freezing": "#8172b3", "frontal interactions": "#937860"}
+
+_BAR_LABELS = {"execution_time_s": "mean over the episodes that reached the goal"}
 
 
 class AblationError(DataError):
@@ -286,7 +289,7 @@ def _panels(numbers: pd.DataFrame, figure: str, title: str) -> tuple[Figure, lis
     labels = list(dict.fromkeys(part["series"]))
     cols = min(len(labels), 2)
     rows = -(-len(labels) // cols)
-    fig = Figure(figsize=(5.2 * cols, 3.4 * rows + 0.5), layout="constrained")
+    fig = Figure(figsize=(max(5.2 * cols, 6.4), 3.4 * rows + 0.9), layout="constrained")
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     for ax in axes[len(labels):]:
         ax.set_visible(False)
@@ -294,9 +297,15 @@ def _panels(numbers: pd.DataFrame, figure: str, title: str) -> tuple[Figure, lis
     return fig, [(ax, part[part["series"] == label]) for ax, label in zip(axes, labels)]
 
 
-def _legend_below(ax) -> None:
-    """Under the axes, never over the data."""
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncols=3, frameon=False)
+def _legend(fig: Figure) -> None:
+    """One legend under the panels (never over the data), with every panel's entries once."""
+    entries: dict[str, object] = {}
+    for ax in fig.axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            entries.setdefault(label, handle)
+    if entries:
+        fig.legend(list(entries.values()), list(entries), loc="outside lower center", ncols=min(len(entries), 4),
+                   fontsize=8, frameon=False)
 
 
 def _panel_title(ax, data: pd.DataFrame) -> None:
@@ -322,7 +331,7 @@ def _baseline_note(data: pd.DataFrame) -> str:
 def rates_figure(numbers: pd.DataFrame) -> Figure:
     """Fig. 8: per series, success / timeout / collision rate (%) against the value, lines with
     Wilson bands; the unswept method as hollow markers at the default value."""
-    fig, panels = _panels(numbers, "rates", "Success, timeout and collision rate (Wilson 95 % bands)")
+    fig, panels = _panels(numbers, "rates", "Success, timeout and collision rate (95 % Wilson bands)")
     for ax, data in panels:
         values = _sweep_values(data)
         x, numeric = _positions(values)
@@ -340,8 +349,8 @@ def rates_figure(numbers: pd.DataFrame) -> Figure:
         ax.set_xticks(x, [_tick(v, data["parameter"].iloc[0]) for v in values])
         ax.set_ylim(-3, 103)
         ax.set_ylabel("rate (%)")
-        _legend_below(ax)
         _panel_title(ax, data)
+    _legend(fig)
     return fig
 
 
@@ -352,9 +361,10 @@ def _error(r: pd.Series) -> list[list[float]] | None:
     return [[r["mean"] - r["ci_low"]], [r["ci_high"] - r["mean"]]]
 
 
-def _bars(ax, data: pd.DataFrame, metrics: list[str], *, empty_text: str) -> None:
+def _bars(ax, data: pd.DataFrame, metrics: list[str], *, empty_text: str, counts: bool = False) -> None:
     """Grouped bars, one group per value (sorted) and one bar per metric; the unswept method
-    hatched, at its own value or, when that value is swept too, as a narrow bar beside it."""
+    hatched, at its own value or, when that value is swept too, as a narrow bar beside it;
+    ``counts`` writes each bar's number of episodes (n) at its foot."""
     values = sorted(dict.fromkeys(data["value"]), key=_sort_key)
     at = {i: data["value"].map(lambda u, v=v: _same(u, v)) for i, v in enumerate(values)}
     only_baseline = [(data.loc[at[i], "point"] == "baseline").all() for i in range(len(values))]
@@ -379,7 +389,12 @@ def _bars(ax, data: pd.DataFrame, metrics: list[str], *, empty_text: str) -> Non
                 hollow = kind == "baseline"
                 ax.bar(pos, r["mean"], width=w, color="white" if hollow else colour, edgecolor=colour,
                        hatch="//" if hollow else None, yerr=_error(r), capsize=3,
-                       label=name if kind == "sweep" and i == 0 else None)
+                       label=_BAR_LABELS.get(name, name) if kind == "sweep" and i == 0 else None)
+                if counts:
+                    ax.text(pos, 0, f"n={int(r['episodes'])}", ha="center", va="bottom", fontsize=7, color="0.2")
+    if _baseline_note(data):
+        ax.add_patch(Rectangle((0, 0), 0, 0, facecolor="white", edgecolor="0.3", hatch="//",
+                               label=_baseline_note(data)))  # a legend entry, no area
     ax.set_xticks(np.arange(len(values)), labels)
     ax.set_xlim(-0.6, len(values) - 0.4)
 
@@ -388,11 +403,12 @@ def execution_time_figure(numbers: pd.DataFrame) -> Figure:
     """Fig. 9: per series, the mean execution time (s) of the episodes that reached the goal, bars
     with a Student-t 95 % interval ("no goal" where none did; no interval from one episode); the
     unswept method as a hatched bar."""
-    fig, panels = _panels(numbers, "execution_time", "Execution time of successful episodes (mean, t 95 % interval)")
+    fig, panels = _panels(numbers, "execution_time", "Execution time of the episodes that reached the goal (mean, 95 % t interval)")
     for ax, data in panels:
-        _bars(ax, data, ["execution_time_s"], empty_text="no goal")
+        _bars(ax, data, ["execution_time_s"], empty_text="no goal", counts=True)
         ax.set_ylabel("execution time (s)")
         _panel_title(ax, data)
+    _legend(fig)
     return fig
 
 
@@ -400,14 +416,12 @@ def interactions_figure(numbers: pd.DataFrame) -> Figure:
     """Fig. 10: per series, freezing events and frontal interactions per episode, paired bars with
     Student-t 95 % intervals; the unswept method hatched."""
     fig, panels = _panels(numbers, "interactions",
-                          "Freezing and frontal interactions per episode (mean, t 95 % interval)")
+                          "Freezing and frontal interactions per episode (mean, 95 % t interval)")
     for ax, data in panels:
         _bars(ax, data, [name for _, name in COUNT_METRICS], empty_text="-")
-        if _baseline_note(data):
-            ax.bar([], [], color="white", edgecolor="0.3", hatch="//", label=_baseline_note(data))
         ax.set_ylabel("per episode")
-        _legend_below(ax)
         _panel_title(ax, data)
+    _legend(fig)
     return fig
 
 
