@@ -179,6 +179,10 @@ def main() -> None:
           f"python {platform.python_version()}, numpy {np.__version__}")
     print(f"load average at start: {' '.join(f'{x:.1f}' for x in os.getloadavg())}; every figure is CPU ms "
           "(phases: medians)" + (f"; settings {args.set}" if args.set else ""))
+    if not args.no_distnav:
+        print("DistNav ref. = the project's DistNav baseline (mipcli.baselines.distnav) configured like Sun et "
+              "al.'s reference solve: robot + every pedestrian in one joint IBR, m = 64, T = 25 steps, 151 sweeps, "
+              "every pair coupled; one call per cycle on the same scene")
     head = ["peds", "m", "candidates (IDP-evaluated)", *SHOWN, "CPU median", "CPU p95"]
     if not args.no_distnav:
         head += ["DistNav ref median / p95", "ratio median / p95"]
