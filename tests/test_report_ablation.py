@@ -151,8 +151,8 @@ def test_a_product_sweep_gives_one_series_per_value_of_the_other_parameter():
     rows.append(_row("NC-DT", "mip", 0, "goal", 30.0, 0, 0))
     numbers = A.ablation_numbers(pd.DataFrame(rows, columns=COLUMNS))
     assert sorted(set(numbers["series"])) == [
-        "mip: planner.candidates.horizon (robot.max_speed=1)",
-        "mip: planner.candidates.horizon (robot.max_speed=2)",
+        "mip: planner.candidates.horizon (robot.max_speed=1.0)",
+        "mip: planner.candidates.horizon (robot.max_speed=2.0)",
         "mip: robot.max_speed (planner.candidates.horizon=2)",
         "mip: robot.max_speed (planner.candidates.horizon=4)",
     ]

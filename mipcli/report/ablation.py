@@ -131,7 +131,8 @@ class Series:
 
 
 def _text(value: object) -> str:
-    return f"{value:g}" if isinstance(value, float) else str(value)
+    """A value as the variant names write it (``1.0`` stays ``1.0``)."""
+    return str(value)
 
 
 def _sort_key(value: object) -> tuple:
@@ -146,9 +147,10 @@ def _same(a: object, b: object) -> bool:
 
 def sweep_series(scores: pd.DataFrame) -> list[Series]:
     """Every series of the sweep variants in ``scores`` (see the module's docstring), in order of
-    base policy, parameter and fixed overrides; a parameter seen at a single value makes no series.
-    Raises :class:`AblationError` for a table without the needed columns, a variant that does not
-    parse or one with more than two overrides."""
+    base policy, parameter (the paper's speed, horizon, ratio first) and fixed overrides; a
+    parameter seen at a single value makes no series. Raises :class:`AblationError` for a table
+    without the needed columns, a variant that does not parse or one with more than two
+    overrides."""
     missing = [c for c in REQUIRED_COLUMNS if c not in scores.columns]
     if missing:
         raise AblationError(f"the scores have no column {', '.join(missing)}: an ablation needs "
@@ -167,7 +169,13 @@ def sweep_series(scores: pd.DataFrame) -> list[Series]:
                     raise AblationError(f"methods {points[known]!r} and {name!r} are the same sweep point")
             points[value] = name
     out = []
-    for (base, key, fixed), points in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1], str(kv[0][2]))):
+    # The paper's order (speed, horizon, ratio), then any other key by name.
+    order = {key: i for i, key in enumerate(SWEEP_ALIASES.values())}
+    def rank(item):
+        base, key, fixed = item[0]
+        return base, order.get(key, len(order)), key, str(fixed)
+
+    for (base, key, fixed), points in sorted(groups.items(), key=rank):
         if len(points) < 2:
             continue
         values = sorted(points, key=_sort_key)
@@ -266,7 +274,10 @@ def ablation_numbers(scores: pd.DataFrame, *, confidence: float = 0.95, baseline
                              "point": kind, "method": name, "scenarios": scen, **r})
     columns = ["series", "base", "parameter", "fixed", "value", "point", "method", "scenarios", "figure", "metric",
                "episodes", "count", "mean", "ci_low", "ci_high", "rows"]
-    return pd.DataFrame(rows, columns=columns)
+    numbers = pd.DataFrame(rows, columns=columns)
+    # Values as the variants name them (an int stays an int beside another series' floats).
+    numbers["value"] = pd.Series([r["value"] for r in rows], index=numbers.index, dtype=object)
+    return numbers
 
 
 def _tick(value: object, parameter: str) -> str:
@@ -391,7 +402,8 @@ def _bars(ax, data: pd.DataFrame, metrics: list[str], *, empty_text: str, counts
                        hatch="//" if hollow else None, yerr=_error(r), capsize=3,
                        label=_BAR_LABELS.get(name, name) if kind == "sweep" and i == 0 else None)
                 if counts:
-                    ax.text(pos, 0, f"n={int(r['episodes'])}", ha="center", va="bottom", fontsize=7, color="0.2")
+                    ax.text(pos, 0, f"n={int(r['episodes'])}", ha="center", va="bottom", fontsize=8,
+                            color="0.2" if hollow else "white")
     if _baseline_note(data):
         ax.add_patch(Rectangle((0, 0), 0, 0, facecolor="white", edgecolor="0.3", hatch="//",
                                label=_baseline_note(data)))  # a legend entry, no area
@@ -403,7 +415,8 @@ def execution_time_figure(numbers: pd.DataFrame) -> Figure:
     """Fig. 9: per series, the mean execution time (s) of the episodes that reached the goal, bars
     with a Student-t 95 % interval ("no goal" where none did; no interval from one episode); the
     unswept method as a hatched bar."""
-    fig, panels = _panels(numbers, "execution_time", "Execution time of the episodes that reached the goal (mean, 95 % t interval)")
+    fig, panels = _panels(numbers, "execution_time",
+                          "Execution time of the episodes that reached the goal (mean, 95 % t interval)")
     for ax, data in panels:
         _bars(ax, data, ["execution_time_s"], empty_text="no goal", counts=True)
         ax.set_ylabel("execution time (s)")
