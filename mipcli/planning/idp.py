@@ -39,8 +39,9 @@ Wasserstein distance per pedestrian, with the empirical masses w / sum(w) on the
 and d(tau, tau') = mean_k |tau(t_k) - tau'(t_k)|:
 - ``argmax`` (the paper's deterministic form): W_i = d(tau_i[argmax TID], tau_i[argmax PID]),
   ties (within ``tie_tolerance`` in log weight) going to the lowest index, sample 0 the NID mean;
-- ``exact``: the discrete W1 optimal-transport cost (POT's ``ot.emd2``; without POT,
-  scipy's linear_sum_assignment when both masses are uniform and scipy's HiGHS LP otherwise).
+- ``exact`` (default): the discrete W1 optimal-transport cost of the difference of the masses
+  (d is a metric), by POT's ``ot.emd2`` or, without POT, :mod:`mipcli.planning.transport`
+  (:func:`exact_w1`).
 IDP_k = max_i W_i.
 """
 
