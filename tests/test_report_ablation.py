@@ -190,3 +190,23 @@ def test_the_summary_page_has_an_ablation_section_only_with_sweeps(tmp_path):
 
     single = summary_report(scores=_scores().query("policy == 'mip@robot.max_speed=1.5'"), folder=tmp_path / "single")
     assert "No ablation figures: no swept parameter" in single.html.read_text()
+
+
+def test_mip_report_over_two_sweep_tables_draws_one_panel_per_parameter(tmp_path):
+    from mipcli.cli import main
+
+    speed = _scores()
+    horizon = _scores({0: POINTS[1.0], 4: POINTS[1.5]}, key="horizon")
+    speed.to_csv(tmp_path / "speed.csv", index=False)
+    horizon.to_csv(tmp_path / "horizon.csv", index=False)
+    assert main(["report", str(tmp_path / "speed.csv"), str(tmp_path / "horizon.csv"), "-o", str(tmp_path / "out"),
+                 "--quiet"]) == 0
+    numbers = pd.read_csv(tmp_path / "out" / "ablation.csv")
+    assert list(dict.fromkeys(numbers["parameter"])) == ["robot.max_speed", "planner.candidates.horizon"]
+    r = numbers[(numbers["parameter"] == "planner.candidates.horizon") & (numbers["value"] == 0)
+                & (numbers["metric"] == "success")].iloc[0]
+    assert (r["count"], r["episodes"]) == (6, 10)
+    page = (tmp_path / "out" / "index.html").read_text()
+    for name, png, boxes in embedded_images(page):
+        assert len(boxes) == (2 if name.startswith("ablation") else len(boxes)), name
+        assert blank_axes(png, boxes) == [], name
