@@ -68,9 +68,12 @@ def test_a_signal_mid_write_of_plan_cleans_up_and_keeps_the_old_output(place, si
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["INT", "TERM"])
 def test_a_signal_during_simulate_exits_with_its_code(place, sig, code):
     work, tmpdir = place
-    proc = _mip(["simulate", "NC-DT", "--duration", "30", "-o", "out.mcap"], cwd=work, tmpdir=tmpdir)
-    time.sleep(4.0)  # inside the simulation or the writing, whichever this machine reaches
-    assert proc.poll() is None
+    # The planner's episode: 30 simulated seconds cost several CPU seconds even after the simulator
+    # became fast enough to finish a cheap policy's episode before a fixed sleep ran out.
+    proc = _mip(["simulate", "NC-DT", "--policy", "mip", "--duration", "30", "-o", "out.mcap"], cwd=work, tmpdir=tmpdir)
+    _wait_for(lambda: _temps(work) or proc.poll() is not None)  # the episode log is being written
+    time.sleep(1.0)
+    assert proc.poll() is None, proc.stderr.read().decode()
     proc.send_signal(sig)
     err = proc.communicate(timeout=60)[1].decode()
     assert proc.returncode == code, err
