@@ -72,3 +72,27 @@ def test_expected_paths_are_the_weighted_mean_of_the_samples():
     want = (w[:, :, None, None] * samples).sum(axis=1)
     np.testing.assert_allclose(expected_paths(logw, samples), want, atol=1e-12)
     np.testing.assert_allclose(expected_paths(np.zeros((2, 5)), samples), samples.mean(axis=1), atol=1e-12)
+
+
+def test_creeping_at_an_aware_walker_needs_time_for_them_to_react():
+    # A walker 1.3 m ahead comes at the creeping robot (0.3 m/s) at 1.2 m/s: they meet within
+    # about 0.4 s, too soon to step round it, so creeping is allowed only with aware_creep_after 0;
+    # from 2.5 m away (meeting after about 1.2 s) it is allowed with the default 0.5 s.
+    from mipcli.planning import candidates as cm
+    from mipcli.planning.config import CandidateConfig, NIDConfig, SafetyConfig
+    from mipcli.planning.nid import sample_nid
+
+    def verdict(distance, after):
+        crowd = Crowd(ids=[1], positions=[[distance, 0.0]], velocities=[[-1.2, 0.0]])
+        nid = sample_nid(crowd=crowd, times=0.1 * np.arange(1, 41), config=NIDConfig(m=4),
+                         rng=np.random.default_rng(0))
+        c = cm.rollout_to_targets(state=RobotState(t=0.0, x=0.0, y=0.0, theta=0.0, v=0.3), robot=UNICYCLE,
+                                  targets=np.array([[1.2, 0.0]]), config=CandidateConfig())
+        assert c.v.max() <= 0.31
+        return bool(safety.passive_safe(cands=c, robot=UNICYCLE, nid=nid, static_map=None, aware=np.array([True]),
+                                        config=SafetyConfig(aware_creep_after=after))[0])
+
+    assert verdict(1.3, 0.0) and not verdict(1.3, 0.5)
+    assert verdict(2.5, 0.5)
+    np.testing.assert_allclose(safety.creep_limits(np.array([0.1, 0.4, 0.5, 2.0]), SafetyConfig()),
+                               [1e-3, 1e-3, 0.4, 0.4])
