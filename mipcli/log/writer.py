@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import errno
+import functools
 import json
 import os
 import shutil
@@ -37,6 +38,7 @@ from mcap.writer import CompressionType, Writer as McapWriter
 
 from mipcli.errors import DataError, OutputError
 from mipcli.log import messages as _messages
+from mipcli.log.codecs.fast_write import Encoded
 from mipcli.log.reader import PROVENANCE_RECORD, LogReader, Message
 from mipcli.scratch import output_temp_prefix, umask
 
@@ -66,9 +68,15 @@ def _qos_profiles(latched: bool) -> list[Any]:
 def default_qos(topic: str) -> str:
     """offered_qos_profiles YAML (ROS 2 Humble layout) for a topic mip writes: reliable, and
     transient-local for latched topics (``/tf_static``, ``/map``, ...), volatile otherwise."""
+    return _qos_yaml(topic in LATCHED_TOPICS)
+
+
+@functools.lru_cache(maxsize=2)
+def _qos_yaml(latched: bool) -> str:
+    # ruamel's YAML dump costs ~4 ms a channel, and a log has a dozen channels of two kinds.
     from rosbags.rosbag2.metadata import dump_qos_v8
 
-    return dump_qos_v8(_qos_profiles(topic in LATCHED_TOPICS))
+    return dump_qos_v8(_qos_profiles(latched))
 
 
 class _CountingStream:
@@ -349,12 +357,18 @@ class LogWriter:
     def write(
         self, topic: str, msgtype: str, msg: Any, log_time_ns: int, *, publish_time_ns: int | None = None
     ) -> None:
-        """Serialize ``msg`` (a rosbags object of ``msgtype``) to CDR and write it at ``log_time_ns``."""
+        """Serialize ``msg`` (a rosbags object of ``msgtype``) to CDR and write it at ``log_time_ns``;
+        an :class:`~mipcli.log.codecs.fast_write.Encoded` message is written as it was encoded."""
         channel = self._channels.get((topic, msgtype)) or self._channel(topic, msgtype, "", "ros2msg", "")
-        try:
-            data = _messages.TYPESTORE.serialize_cdr(msg, msgtype)
-        except Exception as exc:  # noqa: BLE001 - rosbags' serializer errors are a programming error here
-            raise DataError(f"topic {topic}: cannot serialize the message as {msgtype}: {exc}") from None
+        if isinstance(msg, Encoded):
+            if msg.msgtype != msgtype:
+                raise DataError(f"topic {topic}: a {msg.msgtype} message written as {msgtype}")
+            data = msg.data
+        else:
+            try:
+                data = _messages.TYPESTORE.serialize_cdr(msg, msgtype)
+            except Exception as exc:  # noqa: BLE001 - rosbags' serializer errors are a programming error here
+                raise DataError(f"topic {topic}: cannot serialize the message as {msgtype}: {exc}") from None
         log_time_ns = int(log_time_ns)
         if log_time_ns < 0:
             raise DataError(f"topic {topic}: negative log time {log_time_ns} ns")

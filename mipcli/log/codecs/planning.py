@@ -14,11 +14,13 @@
 from __future__ import annotations
 
 import math
+import struct
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from mipcli.log.codecs import fast_write
 from mipcli.log.messages import header, new, path_msg, point, to_sec
 from mipcli.types import Trajectory
 
@@ -39,9 +41,7 @@ def candidates_to_msg(decision: Any, *, time: float, frame_id: str) -> Any:
     """The ``PlanCandidates`` message of a decision."""
     table = decision.candidates
     xy = np.asarray(decision.candidate_xy, dtype=float)
-    t_rel = np.asarray(decision.trajectory.t, dtype=float) - float(decision.trajectory.t[0])
-    if xy.shape[1] != t_rel.size:
-        t_rel = np.arange(xy.shape[1]) * (t_rel[1] - t_rel[0] if t_rel.size > 1 else 0.1)
+    t_rel = fast_write.candidate_times(decision, xy)
     items = []
     for k, row in enumerate(table.itertuples(index=False)):
         items.append(new(
@@ -154,14 +154,36 @@ def markers_msg(decision: Any, *, time: float, frame_id: str) -> Any:
 def decision_messages(decision: Any, *, time: float, frame_id: str, include_path: bool = False,
                       topics: dict[str, str] | None = None) -> list[tuple[str, str, Any]]:
     """``[(topic, msgtype, message)]`` of a decision: candidates and markers (and the chosen path
-    when ``include_path``)."""
+    when ``include_path``). The candidates and markers come already serialised (an
+    :class:`~mipcli.log.codecs.fast_write.Encoded`, which :class:`~mipcli.log.LogWriter` writes as
+    is and whose attributes read the decoded message) unless :data:`FAST_ENCODING` is off."""
     names = {**TOPICS, **(topics or {})}
     out = []
     if include_path:
         out.append((names["path"], PATH_MSGTYPE, path_to_msg(decision.trajectory, time=time, frame_id=frame_id)))
-    out.append((names["candidates"], CANDIDATES_MSGTYPE, candidates_to_msg(decision, time=time, frame_id=frame_id)))
-    out.append((names["markers"], MARKERS_MSGTYPE, markers_msg(decision, time=time, frame_id=frame_id)))
+    out.append((names["candidates"], CANDIDATES_MSGTYPE,
+                _encoded(fast_write.encode_candidates, candidates_to_msg, CANDIDATES_MSGTYPE, decision, time, frame_id)))
+    out.append((names["markers"], MARKERS_MSGTYPE,
+                _encoded(fast_write.encode_markers, markers_msg, MARKERS_MSGTYPE, decision, time, frame_id)))
     return out
+
+
+FAST_ENCODING = True
+"""Whether :func:`decision_messages` returns the candidates and markers pre-serialised by
+:mod:`mipcli.log.codecs.fast_write` (same bytes, a fraction of the CPU); False builds rosbags
+messages for the writer to serialise (the reference the tests compare against)."""
+
+
+def _encoded(fast: Any, generic: Any, msgtype: str, decision: Any, time: float, frame_id: str) -> Any:
+    """The fast encoder's :class:`~mipcli.log.codecs.fast_write.Encoded` message where it applies,
+    else the rosbags message; a decision the fast encoder refuses (a value out of its field's
+    range, an odd array shape) goes the generic way, which raises what it always raised."""
+    if FAST_ENCODING and fast_write.available(msgtype):
+        try:
+            return fast(decision, time=time, frame_id=frame_id)
+        except (ValueError, TypeError, IndexError, KeyError, AttributeError, OverflowError, struct.error):
+            pass
+    return generic(decision, time=time, frame_id=frame_id)
 
 
 __all__ = [
