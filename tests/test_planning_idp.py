@@ -582,3 +582,63 @@ def test_w1_bounds_bracket_the_exact_value(compiled, monkeypatch):
     exact = np.array([idp.exact_w1(q[k, i], p[i], dist[i]) for k, i in zip(kk, ii)])
     assert (lower <= exact + 1e-7).all() and (exact <= upper + 1e-7).all()
     assert (upper - lower).max() > 1e-4  # the bounds are not trivially equal
+
+
+def test_monotone_plan_is_exact_on_a_line_and_bounds_w1():
+    # On a line with the samples in their order the north-west-corner plan is the optimal (1-D)
+    # coupling, so the bound equals W1 = sum |cumsum(a - b)| gaps; compiled and plain agree.
+    x = np.array([0.0, 0.5, 1.5, 3.0, 3.2])
+    dist = np.abs(x[:, None] - x[None, :])
+    a = np.array([0.4, 0.1, 0.1, 0.1, 0.3])
+    b = np.array([0.1, 0.3, 0.2, 0.3, 0.1])
+    order = np.arange(5)
+    truth = float(np.sum(np.abs(np.cumsum(a - b)[:-1]) * np.diff(x)))
+    assert idp.monotone_upper(a, b, dist, order) == pytest.approx(truth, abs=1e-12)
+    assert idp._monotone_plan_py(a - b, dist, order) == pytest.approx(truth, abs=1e-12)
+    assert idp.exact_w1(a, b, dist, metric=True) == pytest.approx(truth, abs=1e-12)
+    # Any other order is still a feasible plan: never below W1.
+    assert idp.monotone_upper(a, b, dist, np.array([4, 0, 2, 1, 3])) > truth + 0.1
+
+
+def test_principal_order_sorts_along_the_spread():
+    rng = np.random.default_rng(0)
+    along = rng.normal(0.0, 2.0, 20)
+    centre = np.stack([along, -along], axis=1) / np.sqrt(2.0) + rng.normal(0.0, 0.01, (20, 2))
+    samples = centre[:, None, :] + np.zeros((1, 5, 1))  # (m, T, 2), the same point over time
+    order = idp.principal_order(samples)
+    proj = along[order]
+    assert np.all(np.diff(proj) > 0) or np.all(np.diff(proj) < 0)
+
+
+def test_monotone_bound_brackets_w1_and_prunes_solves(monkeypatch):
+    # For every touched pedestrian-candidate the monotone plan's cost lies between W1 and the loose
+    # bound's; with it the pruned IDP is the same as the unpruned, the skipped entries hold values
+    # at most their exact W1, and fewer exact solves are made than with the loose bound alone.
+    crowd = _random_scene(11, n=10, extent=(3.0, 2.0))
+    nid = _nid(crowd, m=24, seed=5)
+    cfg = IDPConfig(wasserstein="exact")
+    model = idp.build_peer_model(nid=nid, config=cfg)
+    tid = idp.solve_tid(model, robot=_costs(nid, _fan(12), crowd.aware, cfg))
+    dist = idp.sample_distances(nid)
+    p = np.exp(model.pid_logw) / np.exp(model.pid_logw).sum(1, keepdims=True)
+    q = np.exp(tid.logw) / np.exp(tid.logw).sum(2, keepdims=True)
+    kk, ii = np.nonzero(tid.touched)
+    _, loose = idp._w1_bounds(nid, q, p, kk, ii)
+    mono = np.array([idp.monotone_upper(q[k, i], p[i], dist[i], model.principal_order(int(i))) for k, i in zip(kk, ii)])
+    exact = np.array([idp.exact_w1(q[k, i], p[i], dist[i], metric=True) for k, i in zip(kk, ii)])
+    assert (exact <= mono + 1e-9).all() and (mono <= loose + 1e-9).all()
+    assert (mono - exact).max() > 1e-4  # a bound, not the solution
+
+    solves = []
+    real = idp.exact_w1
+    monkeypatch.setattr(idp, "exact_w1", lambda *a, **k: solves.append(1) or real(*a, **k))
+    pruned, _ = idp.wasserstein(model, tid, only_max=True)
+    with_bound = len(solves)
+    full, _ = idp.wasserstein(model, tid, only_max=False)
+    np.testing.assert_array_equal(idp.idp_values(pruned), idp.idp_values(full))
+    assert (pruned <= full + 1e-9).all()
+    solves.clear()
+    monkeypatch.setattr(idp, "monotone_upper", lambda *a: np.inf)
+    loose_only, _ = idp.wasserstein(model, tid, only_max=True)
+    np.testing.assert_array_equal(idp.idp_values(loose_only), idp.idp_values(full))
+    assert with_bound < len(solves)

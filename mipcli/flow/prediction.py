@@ -135,9 +135,12 @@ class FlowPrediction:
         rho, v = self._interpolate(st)
         return rho.reshape(shape), v.reshape(shape + (2,))
 
-    def _interpolate(self, st: _Stencil) -> tuple[np.ndarray, np.ndarray]:
-        r00, r01, r10, r11 = self._corners(self.rho, st)
-        v00, v01, v10, v11 = self._corners(self.v, st)
+    def _interpolate(self, st: _Stencil, corners: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """rho and v at the stencil's points; ``corners`` = the (rho, v) corner values when the
+        caller has gathered them already (query_with_gradient: the gathers are most of a query)."""
+        rho_c, v_c = corners if corners is not None else (self._corners(self.rho, st), self._corners(self.v, st))
+        r00, r01, r10, r11 = rho_c
+        v00, v01, v10, v11 = v_c
         bx, by = st.bx, st.by
         rho = (1 - by) * ((1 - bx) * r00 + bx * r01) + by * ((1 - bx) * r10 + bx * r11)
         bxv, byv = bx[:, None], by[:, None]
@@ -154,9 +157,10 @@ class FlowPrediction:
         jac_v[..., i, j] = d v_i / d x_j [1/s]; 0 outside the grid and across the held outer half
         cells (the interpolant is flat there)."""
         st, shape = self._stencil(xy, t)
-        rho, v = self._interpolate(st)
-        r00, r01, r10, r11 = self._corners(self.rho, st)
-        v00, v01, v10, v11 = self._corners(self.v, st)
+        rho_c, v_c = self._corners(self.rho, st), self._corners(self.v, st)
+        rho, v = self._interpolate(st, (rho_c, v_c))
+        r00, r01, r10, r11 = rho_c
+        v00, v01, v10, v11 = v_c
         bx, by = st.bx, st.by
         drho_dx = ((1 - by) * (r01 - r00) + by * (r11 - r10)) * st.dbx
         drho_dy = ((1 - bx) * (r10 - r00) + bx * (r11 - r01)) * st.dby

@@ -530,25 +530,92 @@ if _numba is not None:
         lower = np.zeros(kk.size)
         upper = np.zeros(kk.size)
         diff = np.empty(m)
+        ax = np.empty(T)
+        ay = np.empty(T)
         for e in range(kk.size):
             k = kk[e]
             i = ii[e]
             for y in range(m):
                 diff[y] = q[k, i, y] - p[i, y]
+            # Samples outer, steps inner: the (n, m, T) coordinates are read contiguously.
+            ax[:] = 0.0
+            ay[:] = 0.0
+            for y in range(m):
+                d = diff[y]
+                for t in range(T):
+                    ax[t] += d * sx[i, y, t]
+                    ay[t] += d * sy[i, y, t]
             acc = 0.0
             for t in range(T):
-                ax = 0.0
-                ay = 0.0
-                for y in range(m):
-                    ax += diff[y] * sx[i, y, t]
-                    ay += diff[y] * sy[i, y, t]
-                acc += np.sqrt(ax * ax + ay * ay)
+                acc += np.sqrt(ax[t] * ax[t] + ay[t] * ay[t])
             lower[e] = acc / T
             up = 0.0
             for y in range(m):
                 up += abs(diff[y]) * radius[i, y]
             upper[e] = up
         return lower, upper
+
+
+def _monotone_plan_py(diff, dist, order):  # compiled below where numba is installed
+    # Cost of the north-west-corner plan of the excess (diff > 0) onto the deficit (diff < 0)
+    # with both taken in ``order`` (wasserstein's comment); stops when either side runs out.
+    m = diff.size
+    a = 0
+    b = 0
+    s = 0.0
+    t = 0.0
+    y = 0
+    z = 0
+    total = 0.0
+    while True:
+        if s <= 0.0:
+            while a < m and diff[order[a]] <= 0.0:
+                a += 1
+            if a == m:
+                break
+            y = order[a]
+            s = diff[y]
+            a += 1
+        if t <= 0.0:
+            while b < m and diff[order[b]] >= 0.0:
+                b += 1
+            if b == m:
+                break
+            z = order[b]
+            t = -diff[z]
+            b += 1
+        f = min(s, t)
+        total += f * dist[y, z]
+        s -= f
+        t -= f
+    return total
+
+
+_monotone_plan_kernel = _numba.njit(cache=True)(_monotone_plan_py) if _numba is not None else _monotone_plan_py
+
+
+def principal_order(samples: np.ndarray) -> np.ndarray:
+    """Order of one pedestrian's samples (m, T, 2) along the principal axis of their time-mean
+    positions (the direction of largest spread, angle 0.5 atan2(2 c_xy, c_xx - c_yy) of their
+    covariance); the monotone plan of :func:`monotone_upper` pairs excess and deficit along it.
+    (The first principal axis of the whole paths in R^{2T} pruned as many solves at 30 people
+    and an SVD per pedestrian cost 0.5 ms.)"""
+    centre = samples.mean(axis=1)
+    centre = centre - centre.mean(axis=0)
+    cxx, cyy = float(centre[:, 0] @ centre[:, 0]), float(centre[:, 1] @ centre[:, 1])
+    cxy = float(centre[:, 0] @ centre[:, 1])
+    angle = 0.5 * np.arctan2(2.0 * cxy, cxx - cyy)
+    return np.argsort(centre @ np.array([np.cos(angle), np.sin(angle)]), kind="stable")
+
+
+def monotone_upper(a: np.ndarray, b: np.ndarray, dist: np.ndarray, order: np.ndarray) -> float:
+    """Upper bound of W1(a, b) (masses on a shared support, each summing to 1, ground cost
+    ``dist`` (m, m) a metric): the cost of the feasible plan that moves the excess (a - b)+ onto
+    the deficit (b - a)+ in the north-west-corner order of ``order`` (:func:`principal_order`),
+    the mass both hold staying put. O(m) with the distances given."""
+    diff = np.ascontiguousarray(np.asarray(a, dtype=float) - np.asarray(b, dtype=float))
+    return float(_monotone_plan_kernel(diff, np.ascontiguousarray(dist, dtype=float),
+                                       np.ascontiguousarray(order, dtype=np.int64)))
 
 
 def pairwise_psi(*, nid: NIDSamples, pairs: np.ndarray, config: IDPConfig, use_numba: bool | None = None,
@@ -1026,6 +1093,7 @@ class PeerModel:
     distances: np.ndarray | None = None
     _have_distances: np.ndarray | None = None
     fields: dict[int, np.ndarray] = field(default_factory=dict)
+    orders: dict[int, np.ndarray] = field(default_factory=dict)
 
     def group_field(self, g: int) -> np.ndarray:
         """(s, m) the PID field of group ``g``'s members (:func:`pid_field`), computed once."""
@@ -1044,6 +1112,12 @@ class PeerModel:
             sample_distances(self.nid, need, self.distances)
             self._have_distances[need] = True
         return self.distances
+
+    def principal_order(self, i: int) -> np.ndarray:
+        """(m,) :func:`principal_order` of pedestrian ``i``'s samples, computed once."""
+        if i not in self.orders:
+            self.orders[i] = principal_order(self.nid.samples[i])
+        return self.orders[i]
 
     def pid_group_stats(self) -> dict[str, np.ndarray]:
         """Per group: ``size``, ``rounds``, ``converged`` and the min and median effective sample
@@ -1268,7 +1342,10 @@ def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
     # feasible, and by the triangle inequality through the NID mean (sample 0) each of its costs
     # d_yz <= r_y + r_z, r_y = d(tau_y, tau_0): so W1 <= sum_y |q_y - p_y| r_y, which needs no
     # sample distances. (The plan's own cost, tighter, pruned 12 of 106 exact solves at 30
-    # people and cost more than it saved.) All only where the TID was solved.
+    # people and cost more than it saved.) All only where the TID was solved. A pedestrian whose
+    # loose bound survives gets, before its solve, the cost of the monotone plan along its samples'
+    # principal axis (:func:`monotone_upper`, O(m) with the distances its solve needs anyway): at
+    # 30 people it leaves 66 of 98 solves a cycle (the floor is one per candidate).
     lower, loose = np.zeros((K, n)), np.zeros((K, n))
     if kk.size:
         lo, up = _w1_bounds(model.nid, q, p, kk, ii)
@@ -1285,7 +1362,11 @@ def wasserstein(model: PeerModel, tid: TIDResult, *, mode: str | None = None,
                 rest = order[pos:]
                 W[k, rest] = lower[k, rest]
                 break
-            W[k, i] = exact_w1(q[k, i], p[i], model.sample_distances([i])[i], metric=True)
+            dist = model.sample_distances([i])[i]
+            if only_max and monotone_upper(q[k, i], p[i], dist, model.principal_order(int(i))) <= best:
+                W[k, i] = lower[k, i]
+                continue
+            W[k, i] = exact_w1(q[k, i], p[i], dist, metric=True)
             best = max(best, W[k, i])
     return W, a_tid
 
@@ -1294,10 +1375,12 @@ def _w1_bounds(nid: NIDSamples, q: np.ndarray, p: np.ndarray, kk: np.ndarray, ii
                ) -> tuple[np.ndarray, np.ndarray]:
     """Lower (Jensen) and upper (sum_y |q_y - p_y| d(tau_iy, tau_i0)) bounds of W1(q[kk, ii], p[ii])
     (:func:`wasserstein`)."""
-    radius = distance(nid.samples, nid.samples[:, :1]).mean(axis=-1)  # (n, m)
     if _numba is not None:
         sx, sy = nid.split_xy()
+        # From the contiguous coordinates (what distance() of the strided samples gives, 3x faster).
+        radius = np.hypot(sx - sx[:, :1], sy - sy[:, :1]).mean(axis=-1)  # (n, m)
         return _w1_bounds_kernel(q, p, sx, sy, radius, kk.astype(np.int64), ii.astype(np.int64))
+    radius = distance(nid.samples, nid.samples[:, :1]).mean(axis=-1)  # (n, m)
     diff = q[kk, ii] - p[ii]  # (P, m)
     shift = np.einsum("pm,pmtc->ptc", diff, nid.samples[ii])
     lower = np.hypot(shift[..., 0], shift[..., 1]).mean(axis=1)
