@@ -175,6 +175,11 @@ def test_writer_writes_encoded_bytes_and_checks_the_type(tmp_path):
     with open_log(tmp_path / "a.mcap") as reader:
         (got,) = list(reader.messages(["/mip/plan/markers"]))
         assert bytes(got.data) == msg.data
+    with LogWriter(tmp_path / "bag") as w:  # a rosbag2 folder
+        w.write("/mip/plan/markers", P.MARKERS_MSGTYPE, msg, 1_500_000_000)
+    with open_log(tmp_path / "bag") as reader:
+        (got,) = list(reader.messages(["/mip/plan/markers"]))
+        assert bytes(got.data) == msg.data and len(got.decode().markers) == 4
 
 
 def test_whole_episode_writes_the_same_bytes(tmp_path, monkeypatch):
