@@ -202,3 +202,46 @@ def test_speed_limit_factor_caps_the_path_speed():
     top = lambda s: float(np.linalg.norm(s.states[0, :, 2:], axis=1).max())  # noqa: E731
     assert top(fast) > 1.4
     assert top(capped) < 1.2 + 0.1
+
+
+@pytest.mark.parametrize("points", [1, 7])
+def test_compiled_flow_likelihood_matches_the_numpy_formula(points, monkeypatch):
+    # h and dh/dx of the compiled per-point pass against the formula written with numpy arrays
+    # (phi of the relative speed, the disc rule, the midpoint rule, the Hermite columns), and the
+    # compiled pass against the same function run uncompiled.
+    from mipcli.planning.fdp import field
+
+    states = np.zeros((2, 6, 4))
+    states[:, :, 0] = np.linspace(0.0, 5.0, 6)
+    states[1, :, 1] = 0.3 * np.sin(np.arange(6.0))
+    states[:, :, 2] = 1.0
+    states[1, :, 3] = 0.2
+    dt = np.array([0.5, 0.7])
+    kw = dict(flow=FLOW, states=states, t0=1.0, dt=dt, robot_radius=R, time_samples=2, envelope_points=points,
+              speed_epsilon=0.1, jacobian=True)
+    h, jac = flow_influence(**kw)
+    tau, a, b = field._step_basis(2)
+    pos, vel = field._interpolate(states, dt, a, b)
+    off, w = envelope_rule(R, points)
+    pts = pos[..., None, :] + off
+    times = 1.0 + (np.arange(5)[:, None] + tau)[None] * dt[:, None, None]
+    rho, v0, grad, jv = FLOW.query_with_gradient(pts, np.broadcast_to(times[..., None], pts.shape[:-1]))
+    du = vel[..., None, :] - v0
+    root = np.sqrt((du**2).sum(-1) + 0.01)
+    phi = root - 0.1
+    scale = (dt / 2)[:, None]
+    np.testing.assert_allclose(h, scale * (rho * phi * w).sum(axis=(2, 3)), rtol=1e-12, atol=1e-15)
+    g = du / root[..., None]
+    dp = ((grad * phi[..., None] - rho[..., None] * np.einsum("bnskac,bnska->bnskc", jv, g)) * w[:, None]).sum(3)
+    dv = (rho[..., None] * g * w[:, None]).sum(3)
+    jp = np.einsum("sq,bnsc->bnqc", a, dp * scale[..., None, None])
+    jvv = np.einsum("sq,bnsc->bnqc", b, dv * scale[..., None, None])
+    d = dt[:, None, None]
+    want = np.stack([jp[:, :, 0] + jvv[:, :, 0] / d, jp[:, :, 1] * d + jvv[:, :, 1],
+                     jp[:, :, 2] + jvv[:, :, 2] / d, jp[:, :, 3] * d + jvv[:, :, 3]], axis=2).reshape(2, 5, 8)
+    np.testing.assert_allclose(jac, want, rtol=1e-12, atol=1e-15)
+    assert np.abs(jac).max() > 1e-3 and h.min() > 0
+    monkeypatch.setattr(field, "_influence_kernel", field._influence_py)
+    h2, jac2 = flow_influence(**kw)
+    np.testing.assert_array_equal(h, h2)
+    np.testing.assert_array_equal(jac, jac2)

@@ -13,6 +13,11 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+try:  # the flow likelihood's per-point arithmetic is compiled where numba is installed
+    import numba as _numba
+except ImportError:  # pragma: no cover - numba is a core dependency
+    _numba = None
+
 
 @runtime_checkable
 class FlowField(Protocol):
@@ -129,26 +134,71 @@ def flow_influence(
     tt = np.broadcast_to(times[..., None], pts.shape[:-1])
     res = sample_flow(flow, pts, tt, gradient=jacobian)
     rho, v0 = res[0], res[1]
-    du = vel[..., None, :] - v0  # (B, N, S, K, 2)
-    root = np.sqrt(du[..., 0] ** 2 + du[..., 1] ** 2 + speed_epsilon**2)
-    phi = root - speed_epsilon
-    scale = (dt / time_samples)[:, None]  # (B, 1)
-    h = scale * ((rho * phi) @ weights).sum(axis=2)
-    if not jacobian:
-        return h, None
-    grad_rho, jac_v = res[2], res[3]
-    dphi = du / root[..., None]  # d phi / d du
-    # d h / d p(tau): the field moves with the robot; d h / d v(tau): the robot's own speed.
-    # (jac_v^T dphi)_b = sum_a jac_v[a, b] dphi[a].
-    jt_dphi = jac_v[..., 0, :] * dphi[..., 0, None] + jac_v[..., 1, :] * dphi[..., 1, None]
-    integrand_p = grad_rho * phi[..., None] - rho[..., None] * jt_dphi
-    dh_dp = np.einsum("bnskc,k->bnsc", integrand_p, weights) * scale[:, :, None, None]
-    dh_dv = np.einsum("bnskc,k->bnsc", rho[..., None] * dphi, weights) * scale[:, :, None, None]
-    # p(tau), v(tau) are linear in [p0, dt v0, p1, dt v1] (columns of a, and of b / dt).
-    jp = np.einsum("sk,bnsc->bnkc", a, dh_dp)  # (B, N, 4, 2)
-    jv = np.einsum("sk,bnsc->bnkc", b, dh_dv)
-    d = dt[:, None, None, None]
-    jac = np.empty((n_paths, n_steps, 4, 2))
-    jac[:, :, 0::2] = jp[:, :, 0::2] + jv[:, :, 0::2] / d  # p0, p1
-    jac[:, :, 1::2] = jp[:, :, 1::2] * d + jv[:, :, 1::2]  # v0, v1 (columns carry dt)
-    return h, jac.reshape(n_paths, n_steps, 8)
+    scale = dt / time_samples  # (B,)
+    h = np.empty((n_paths, n_steps))
+    jac = np.empty((n_paths, n_steps, 8) if jacobian else (0, 0, 8))
+    grad_rho, jac_v = (res[2], res[3]) if jacobian else (np.empty((0,) * 4 + (2,)), np.empty((0,) * 4 + (2, 2)))
+    # One compiled pass: at these sizes (16 paths x 40 steps x 2 points) numpy's dozen temporaries
+    # cost more than the arithmetic; same operations in the same order as the formula below.
+    _influence_kernel(np.ascontiguousarray(vel), np.ascontiguousarray(rho), np.ascontiguousarray(v0),
+                      np.ascontiguousarray(grad_rho), np.ascontiguousarray(jac_v), weights, scale,
+                      float(speed_epsilon), float(speed_epsilon) ** 2, a, b, dt, jacobian, h, jac)
+    return h, (jac if jacobian else None)
+
+
+def _influence_py(vel, rho, v0, grad_rho, jac_v, weights, scale, eps, eps2, a, b, dt, jacobian, h, jac):
+    """h and its Jacobian from the flow samples (flow_influence), per path p, step n, point s, k:
+
+    du = v(tau_s) - v0, phi = sqrt(|du|^2 + eps^2) - eps, h_pn = scale_p sum_s sum_k w_k rho phi;
+    dh/dp(tau_s) = scale_p sum_k w_k (grad_rho phi - rho jac_v^T du / root),
+    dh/dv(tau_s) = scale_p sum_k w_k rho du / root; p(tau), v(tau) linear in [p0, dt v0, p1, dt v1]
+    (columns of a, and of b / dt), so dh/d(x_{n-1}, x_n) (8,) = [p0, v0, p1, v1] of sum_s."""
+    n_paths, n_steps, n_s, n_k = rho.shape
+    jp = np.zeros((4, 2))
+    jv = np.zeros((4, 2))
+    dp = np.zeros(2)
+    dv = np.zeros(2)
+    for p in range(n_paths):
+        sc = scale[p]
+        d = dt[p]
+        for n in range(n_steps):
+            total = 0.0
+            jp[:] = 0.0
+            jv[:] = 0.0
+            for s in range(n_s):
+                acc = 0.0
+                dp[:] = 0.0
+                dv[:] = 0.0
+                for k in range(n_k):
+                    du0 = vel[p, n, s, 0] - v0[p, n, s, k, 0]
+                    du1 = vel[p, n, s, 1] - v0[p, n, s, k, 1]
+                    root = np.sqrt(du0 * du0 + du1 * du1 + eps2)
+                    phi = root - eps
+                    r = rho[p, n, s, k]
+                    acc += (r * phi) * weights[k]
+                    if jacobian:
+                        g0 = du0 / root
+                        g1 = du1 / root
+                        for c in range(2):
+                            jt = jac_v[p, n, s, k, 0, c] * g0 + jac_v[p, n, s, k, 1, c] * g1
+                            dp[c] += (grad_rho[p, n, s, k, c] * phi - r * jt) * weights[k]
+                        dv[0] += (r * g0) * weights[k]
+                        dv[1] += (r * g1) * weights[k]
+                total += acc
+                if jacobian:
+                    for c in range(2):
+                        xp = dp[c] * sc
+                        xv = dv[c] * sc
+                        for q in range(4):
+                            jp[q, c] += a[s, q] * xp
+                            jv[q, c] += b[s, q] * xv
+            h[p, n] = sc * total
+            if jacobian:
+                for c in range(2):
+                    jac[p, n, c] = jp[0, c] + jv[0, c] / d  # p0
+                    jac[p, n, 2 + c] = jp[1, c] * d + jv[1, c]  # v0 (its column carries dt)
+                    jac[p, n, 4 + c] = jp[2, c] + jv[2, c] / d  # p1
+                    jac[p, n, 6 + c] = jp[3, c] * d + jv[3, c]  # v1
+
+
+_influence_kernel = _numba.njit(cache=True)(_influence_py) if _numba is not None else _influence_py
