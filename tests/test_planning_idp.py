@@ -642,3 +642,22 @@ def test_monotone_bound_brackets_w1_and_prunes_solves(monkeypatch):
     loose_only, _ = idp.wasserstein(model, tid, only_max=True)
     np.testing.assert_array_equal(idp.idp_values(loose_only), idp.idp_values(full))
     assert with_bound < len(solves)
+
+
+def test_candidate_ess_equals_the_direct_computation():
+    # The per-pedestrian shortcut (untouched rows are the PID's, computed once) gives the same
+    # bits as the effective sample size of every row, and falls back when untouched rows differ.
+    crowd = _random_scene(11, n=10, extent=(3.0, 2.0))
+    nid = _nid(crowd, m=24, seed=5)
+    cfg = IDPConfig()
+    model = idp.build_peer_model(nid=nid, config=cfg)
+    tid = idp.solve_tid(model, robot=_costs(nid, _fan(12), crowd.aware, cfg))
+    assert tid.touched.any() and not tid.touched.all()
+    direct = idp.effective_sample_size(tid.logw)
+    np.testing.assert_array_equal(tid._ess(), direct)
+    stats = tid.candidate_stats()
+    np.testing.assert_array_equal(stats["ess_min"], direct.min(axis=1))
+    np.testing.assert_array_equal(stats["ess_median"], np.median(direct, axis=1))
+    k, i = np.argwhere(~tid.touched)[0]
+    tid.logw[k, i, 0] += 1.0  # an untouched row that is not the others': no shortcut
+    np.testing.assert_array_equal(tid._ess(), idp.effective_sample_size(tid.logw))

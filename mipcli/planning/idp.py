@@ -1170,7 +1170,7 @@ class TIDResult:
         group), and the min and median effective sample size of the TID weights over pedestrians
         (NaN without pedestrians)."""
         K, n = self.touched.shape
-        ess = effective_sample_size(self.logw) if n else np.full((K, 1), np.nan)
+        ess = self._ess() if n else np.full((K, 1), np.nan)
         has = self.rounds.shape[1] > 0
         return {
             "rounds": self.rounds.max(axis=1) if has else np.zeros(K, dtype=np.int64),
@@ -1178,6 +1178,19 @@ class TIDResult:
             "ess_min": ess.min(axis=1),
             "ess_median": np.median(ess, axis=1),
         }
+
+    def _ess(self) -> np.ndarray:
+        """(K, n) :func:`effective_sample_size` of the TID weights. A pedestrian's rows outside
+        ``touched`` are normally all its PID row: when they are equal the size is computed once per
+        pedestrian (the same row gives the same bits) and only the touched rows cost an exp each."""
+        K, n = self.touched.shape
+        free = ~self.touched
+        ref = self.logw[np.argmax(free, axis=0), np.arange(n)]  # (n, m): an untouched row, if any
+        if not np.array_equal(self.logw[free], np.broadcast_to(ref, self.logw.shape)[free]):
+            return effective_sample_size(self.logw)
+        ess = np.broadcast_to(effective_sample_size(ref), (K, n)).copy()  # touched everywhere: overwritten
+        ess[self.touched] = effective_sample_size(self.logw[self.touched])
+        return ess
 
 
 def _distinct_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
