@@ -1289,7 +1289,9 @@ def exact_w1(a: np.ndarray, b: np.ndarray, cost: np.ndarray, *, metric: bool = F
         scale = float(diff[rows].sum())
         if scale <= 1e-15:
             return 0.0
-        a, b, cost = diff[rows] / scale, -diff[cols] / (-diff[cols]).sum(), cost[np.ix_(rows, cols)]
+        deficit = -diff[cols]
+        # Boolean rows then columns: the same entries as np.ix_, without its index arrays.
+        a, b, cost = diff[rows] / scale, deficit / deficit.sum(), cost[rows][:, cols]
     if backend == "pot":
         if _ot is None:
             raise ValueError("backend 'pot' needs POT (pip install 'mip[ot]')")
