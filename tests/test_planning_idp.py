@@ -661,3 +661,23 @@ def test_candidate_ess_equals_the_direct_computation():
     k, i = np.argwhere(~tid.touched)[0]
     tid.logw[k, i, 0] += 1.0  # an untouched row that is not the others': no shortcut
     np.testing.assert_array_equal(tid._ess(), idp.effective_sample_size(tid.logw))
+
+
+def test_robot_reach_prefilter_matches_the_numpy_gap():
+    # The compiled prefilter of robot_costs (first step within reach, hypot skipped where one
+    # coordinate already exceeds it) selects exactly the (candidate, pedestrian) pairs of the
+    # min-over-steps gap, and the costs are those of the numpy path.
+    crowd = _random_scene(4, n=12, extent=(4.0, 3.0))
+    nid = _nid(crowd, m=16, seed=2)
+    cfg = IDPConfig()
+    robot = _fan(10, speed=0.9)
+    sigma, reach = idp.robot_reach(cfg, 0.74, crowd.aware)
+    want = (idp.distance(robot[:, None], nid.mean[None]) - nid.spread[None]).min(axis=2) <= reach[None]
+    got = idp._within_reach_kernel(np.ascontiguousarray(robot[..., 0]), np.ascontiguousarray(robot[..., 1]),
+                                   np.ascontiguousarray(nid.mean[..., 0]), np.ascontiguousarray(nid.mean[..., 1]),
+                                   np.ascontiguousarray(nid.spread, dtype=float), reach)
+    np.testing.assert_array_equal(got, want)
+    assert want.any() and not want.all()
+    compiled = idp.robot_costs(nid, robot, config=cfg, threshold=0.74, aware=crowd.aware)
+    plain = idp.robot_costs(nid, robot, config=replace(cfg, use_numba=False), threshold=0.74, aware=crowd.aware)
+    np.testing.assert_allclose(compiled, plain, rtol=1e-9, atol=1e-12)

@@ -47,6 +47,7 @@ IDP_k = max_i W_i.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -502,6 +503,26 @@ if _numba is not None:
                             rounds[b] = -1
         return logw, act, rounds, converged
 
+    @_numba.njit(cache=True)
+    def _within_reach_kernel(rx, ry, mx, my, spread, reach):  # pragma: no cover - compiled
+        # (K, n): some step k with |r_k - mean_ik| - spread_ik <= reach_i (robot_costs' prefilter).
+        # math.hypot is numpy's hypot bit for bit; hypot >= max(|dx|, |dy|) skips most far steps
+        # without it, and the first step within reach ends the scan (the min is not needed).
+        K, T = rx.shape
+        n = mx.shape[0]
+        out = np.zeros((K, n), dtype=np.bool_)
+        for k in range(K):
+            for i in range(n):
+                for t in range(T):
+                    dx = rx[k, t] - mx[i, t]
+                    dy = ry[k, t] - my[i, t]
+                    if max(abs(dx), abs(dy)) - spread[i, t] > reach[i]:
+                        continue
+                    if math.hypot(dx, dy) - spread[i, t] <= reach[i]:
+                        out[k, i] = True
+                        break
+        return out
+
     @_numba.njit(cache=True, fastmath=True)
     def _sample_distances_kernel(sx, sy, rows, out):  # pragma: no cover - compiled
         # out[i] = mean_k |tau_iy(t_k) - tau_iz(t_k)| for the pedestrians i in rows.
@@ -737,15 +758,18 @@ def robot_costs(nid: NIDSamples, robot_xy: np.ndarray, *, config: IDPConfig, thr
     if K == 0 or n == 0:
         return out
     sigma, reach = robot_reach(config, threshold, aware)
-    gap = distance(robot_xy[:, None], nid.mean[None]) - nid.spread[None]
-    kk, ii = np.nonzero(gap.min(axis=2) <= reach[None])
     log_discount = np.arange(nid.times.size) * np.log(config.gamma)
     if config.use_numba and _numba is not None:
         sx, sy = nid.split_xy()
         rx, ry = np.ascontiguousarray(robot_xy[..., 0]), np.ascontiguousarray(robot_xy[..., 1])
+        kk, ii = np.nonzero(_within_reach_kernel(rx, ry, np.ascontiguousarray(nid.mean[..., 0]),
+                                                 np.ascontiguousarray(nid.mean[..., 1]),
+                                                 np.ascontiguousarray(nid.spread, dtype=float), reach))
         out[kk, ii] = _robot_cost_kernel(sx, sy, rx, ry, kk, ii, log_discount, 1.0 / sigma, float(threshold),
                                          reach, float(config.c_robot))
         return out
+    gap = distance(robot_xy[:, None], nid.mean[None]) - nid.spread[None]
+    kk, ii = np.nonzero(gap.min(axis=2) <= reach[None])
     for s in range(0, kk.size, 256):
         k, i = kk[s:s + 256], ii[s:s + 256]
         d = distance(nid.samples[i], robot_xy[k][:, None])  # (P, m, T)
