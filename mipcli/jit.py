@@ -12,8 +12,11 @@ from __future__ import annotations
 import importlib
 from collections.abc import Iterable
 
-# The modules whose kernels the planner uses: NID samples, IDP pairs, passive safety, the flow prediction.
-PLANNER_KERNELS = ("mipcli.planning.nid", "mipcli.planning.idp", "mipcli.planning.safety", "mipcli.flow.solver")
+# The modules whose kernels the planner uses: NID samples, IDP, passive safety, the FDP flow likelihood,
+# the flow prediction.
+PLANNER_KERNELS = (
+    "mipcli.planning.nid", "mipcli.planning.idp", "mipcli.planning.safety", "mipcli.planning.fdp.field", "mipcli.flow.solver",
+)
 # The simulator's: the crowd step and its perception (a few seconds on first use).
 SIM_KERNELS = ("mipcli.sim._kernels",)
 

@@ -40,8 +40,7 @@ and d(tau, tau') = mean_k |tau(t_k) - tau'(t_k)|:
 - ``argmax`` (the paper's deterministic form): W_i = d(tau_i[argmax TID], tau_i[argmax PID]),
   ties (within ``tie_tolerance`` in log weight) going to the lowest index, sample 0 the NID mean;
 - ``exact`` (default): the discrete W1 optimal-transport cost of the difference of the masses
-  (d is a metric), by POT's ``ot.emd2`` or, without POT, :mod:`mipcli.planning.transport`
-  (:func:`exact_w1`).
+  (d is a metric), by POT's network simplex (:func:`exact_w1`).
 IDP_k = max_i W_i.
 """
 
@@ -62,9 +61,10 @@ try:  # numba speeds up the pairwise kernel (docs/performance.md); numpy is the 
 except ImportError:  # pragma: no cover - numba is installed in the project's venv
     _numba = None
 
+# POT is a core dependency (docs/dependencies.md); scipy's LP stands in only where it will not import.
 try:
     import ot as _ot
-except ImportError:  # pragma: no cover - exercised only where POT is missing
+except ImportError:  # pragma: no cover - a broken POT install
     _ot = None
 try:  # POT's network simplex without ot.emd2's argument checks: 2.6x less per 64-sample problem
     from ot.lp.emd_wrap import emd_c as _emd_c
@@ -1291,10 +1291,8 @@ def exact_w1(a: np.ndarray, b: np.ndarray, cost: np.ndarray, *, metric: bool = F
     """Discrete W1 between masses ``a`` and ``b`` (each normalised to 1) on a shared support with
     ground cost ``cost`` (m, m): min_G sum G_yz cost_yz, G >= 0, G 1 = a, G^T 1 = b.
 
-    ``backend``: ``"pot"`` (POT's ``ot.emd2``), ``"ssp"`` (:func:`mipcli.planning.transport.
-    transport_cost`, exact successive shortest paths, compiled with numba) or ``"lp"`` (scipy's
-    HiGHS LP); default POT where it is installed, else ``"ssp"`` (``"lp"`` without numba), so a
-    plain ``pip install .`` computes the same W1. With ``metric`` (``cost`` a metric: zero on
+    ``backend``: ``"pot"`` (POT's network simplex, the default) or ``"lp"`` (scipy's HiGHS LP, the
+    cross-check of the tests and the stand-in where POT will not import). With ``metric`` (``cost`` a metric: zero on
     the diagonal and the triangle inequality, as the planner's d is) only the difference is
     transported, W1(a, b) = W1((a - b)+, (b - a)+) (Kantorovich-Rubinstein): the mass both hold
     stays put, and the problem shrinks to the excess and deficit supports."""
@@ -1303,9 +1301,7 @@ def exact_w1(a: np.ndarray, b: np.ndarray, cost: np.ndarray, *, metric: bool = F
     cost = np.asarray(cost, dtype=float)
     a, b = a / a.sum(), b / b.sum()
     if backend is None:
-        from mipcli.planning import transport
-
-        backend = "pot" if _ot is not None else ("ssp" if transport._ssp_compiled is not None else "lp")
+        backend = "pot" if _ot is not None else "lp"
     scale = 1.0
     if metric:
         diff = a - b
@@ -1318,7 +1314,7 @@ def exact_w1(a: np.ndarray, b: np.ndarray, cost: np.ndarray, *, metric: bool = F
         a, b, cost = diff[rows] / scale, deficit / deficit.sum(), cost[rows][:, cols]
     if backend == "pot":
         if _ot is None:
-            raise ValueError("backend 'pot' needs POT (pip install 'mip[ot]')")
+            raise ValueError("backend 'pot' needs POT, which did not import (pip install pot)")
         cost = np.ascontiguousarray(cost, dtype=np.float64)
         if _emd_c is not None:
             out = _emd_c(np.ascontiguousarray(a, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64), cost,
@@ -1326,10 +1322,6 @@ def exact_w1(a: np.ndarray, b: np.ndarray, cost: np.ndarray, *, metric: bool = F
             if out[4] == 1:  # solved to optimality (else ot.emd2 below, with its warning)
                 return scale * float(out[1])
         return scale * float(_ot.emd2(a, b, cost))
-    if backend == "ssp":
-        from mipcli.planning.transport import transport_cost
-
-        return scale * transport_cost(a, b, cost)
     if backend != "lp":
         raise ValueError(f"unknown optimal-transport backend {backend!r}")
     from scipy.optimize import linprog

@@ -1,10 +1,10 @@
-"""Exact W1 without POT: the successive-shortest-path transport solver against POT and scipy's LP."""
+"""Exact W1 (mipcli.planning.idp.exact_w1): POT's network simplex against scipy's LP, the metric
+reduction to the excess and deficit supports, and the LP stand-in where POT will not import."""
 
 import numpy as np
 import pytest
 
 from mipcli.planning import idp
-from mipcli.planning.transport import transport_cost
 
 
 def _lp(a, b, cost):
@@ -17,10 +17,25 @@ def _lp(a, b, cost):
     return res.fun
 
 
-@pytest.mark.parametrize("compiled", [True, False])
-def test_transport_matches_the_lp_on_random_problems(compiled):
+def test_pot_is_a_core_dependency():
+    # The planner's default (exact W1) is measured with POT; a plain install must have it.
+    assert idp.HAVE_POT
+
+
+def test_known_answers():
+    cost = np.array([[0.0, 1.0], [1.0, 0.0]])
+    for backend in ("pot", "lp"):
+        assert idp.exact_w1(np.array([0.5, 0.5]), np.array([0.3, 0.7]), cost, backend=backend) == pytest.approx(0.2)
+        assert idp.exact_w1(np.array([1.0, 0.0]), np.array([0.0, 1.0]), cost, backend=backend) == pytest.approx(1.0)
+        assert idp.exact_w1(np.array([0.2, 0.8]), np.array([0.2, 0.8]), cost, backend=backend,
+                            metric=True) == 0.0
+    with pytest.raises(ValueError, match="unknown optimal-transport backend"):
+        idp.exact_w1(np.ones(2), np.ones(2), cost, backend="ssp")
+
+
+def test_pot_matches_the_lp_on_random_problems():
     rng = np.random.default_rng(3)
-    for trial in range(40 if compiled else 15):
+    for trial in range(40):
         p, q = rng.integers(1, 14, size=2)
         pa, pb = rng.normal(size=(p, 2)), rng.normal(size=(q, 2))
         # metric costs and arbitrary non-negative ones; sparse and skewed masses
@@ -28,20 +43,10 @@ def test_transport_matches_the_lp_on_random_problems(compiled):
         a, b = rng.random(p) ** 3, rng.random(q) ** 3
         a[rng.random(p) < 0.3] = 0.0
         a[0] += 0.05
-        assert transport_cost(a, b, cost, compiled=compiled) == pytest.approx(_lp(a, b, cost), abs=1e-9)
+        assert idp.exact_w1(a, b, cost, backend="pot") == pytest.approx(_lp(a, b, cost), abs=1e-9)
 
 
-def test_transport_known_answers():
-    cost = np.array([[0.0, 1.0], [1.0, 0.0]])
-    assert transport_cost(np.array([0.5, 0.5]), np.array([0.3, 0.7]), cost) == pytest.approx(0.2)
-    assert transport_cost(np.array([1.0, 0.0]), np.array([0.0, 1.0]), cost) == pytest.approx(1.0)
-    assert transport_cost(np.array([0.2, 0.8]), np.array([0.2, 0.8]), cost) == pytest.approx(0.0, abs=1e-15)
-    with pytest.raises(ValueError):
-        transport_cost(np.ones(2), np.ones(3), cost)
-
-
-@pytest.mark.skipif(not idp.HAVE_POT, reason="POT not installed")
-def test_every_backend_gives_pots_w1_on_planner_like_masses():
+def test_the_metric_reduction_keeps_w1_on_planner_like_masses():
     # sample paths (a metric ground cost, as the planner's d) and TID-like reweightings of them
     rng = np.random.default_rng(7)
     for m in (8, 32, 64):
@@ -49,13 +54,13 @@ def test_every_backend_gives_pots_w1_on_planner_like_masses():
         cost = np.linalg.norm(paths[:, None] - paths[None], axis=-1).mean(axis=-1)
         p = np.exp(rng.normal(size=m))
         q = p * np.exp(-5 * rng.random(m) ** 4)
-        ref = idp.exact_w1(q, p, cost, backend="pot")
-        for backend in ("pot", "ssp", "lp"):
+        ref = idp.exact_w1(q, p, cost, backend="lp")
+        for backend in ("pot", "lp"):
             for metric in (False, True):
                 assert idp.exact_w1(q, p, cost, backend=backend, metric=metric) == pytest.approx(ref, abs=1e-9)
 
 
-def test_exact_w1_default_without_pot_is_the_compiled_solver(monkeypatch):
+def test_without_pot_the_lp_stands_in(monkeypatch):
     rng = np.random.default_rng(2)
     pts = rng.normal(size=(12, 2))
     cost = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
@@ -64,5 +69,5 @@ def test_exact_w1_default_without_pot_is_the_compiled_solver(monkeypatch):
     monkeypatch.setattr(idp, "_ot", None)
     assert idp.exact_w1(a, b, cost) == pytest.approx(want, abs=1e-9)
     assert idp.exact_w1(a, b, cost, metric=True) == pytest.approx(want, abs=1e-9)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="POT"):
         idp.exact_w1(a, b, cost, backend="pot")
