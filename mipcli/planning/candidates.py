@@ -17,7 +17,8 @@ is beyond reach, toward) the target. Targets: points in every triangle face of t
 lanes at lateral offsets beside the straight line to the goal), the point toward the goal, and a stop (full
 braking along the current heading and yaw rate, :func:`braking_candidate`, not a seek back to the
 current position). The previous choice's unexecuted part is added by the planner (temporal
-consistency).
+consistency). Where walls stand between the robot and the goal, targets toward a point on the
+static map's shortest free path are added (:class:`RouteGuide`).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mipcli.geometry import StaticMap
+from mipcli.metrics.progress import GeodesicDistance
 from mipcli.robot import RobotModel
 from mipcli.types import RobotState, Trajectory
 
@@ -150,6 +152,112 @@ def rollout_to_targets(*, state: RobotState, robot: RobotModel, targets: np.ndar
         face=np.full(K, -1, dtype=np.int64) if face is None else np.asarray(face, dtype=np.int64),
         target=targets,
     )
+
+
+class RouteGuide:
+    """The static map's shortest free path to ``goal``, as the candidates' aim where walls block the
+    straight line (docs/method.md, "Candidates").
+
+    The map is inflated by ``clearance`` m (robot radius plus margin: cells whose signed distance is
+    at most that count as walls) and :class:`mipcli.metrics.progress.GeodesicDistance` (the
+    complete-ratio metric's Dijkstra field, 8-connected, ``resolution`` m) gives D(p), the free-path
+    length to the goal (m). The path from p descends D cell by cell (8 neighbours, strictly
+    decreasing). :meth:`aim` is the farthest point of that path within arc length ``reach`` that the
+    robot sees in a straight line keeping ``clearance`` from the walls (or the robot's own distance
+    to them less 2 cm, where that is smaller), or None when the straight segment to the goal itself
+    keeps that clearance (then nothing changes).
+    """
+
+    def __init__(self, static_map: StaticMap, goal: np.ndarray, *, clearance: float, resolution: float):
+        self.static_map = static_map
+        self.goal = np.asarray(goal, dtype=float).reshape(2)
+        self.clearance = float(clearance)
+        inflated = StaticMap(occupied=static_map.sdf <= self.clearance, resolution=static_map.resolution,
+                             origin=static_map.origin)
+        self._geodesic = GeodesicDistance(static_map=inflated, goal=self.goal, resolution=resolution)
+        factor = max(1, int(round(resolution / static_map.resolution)))
+        self._res = static_map.resolution * factor
+        self._origin = np.asarray(static_map.origin, dtype=float)
+        h, w = static_map.occupied.shape
+        hc, wc = -(-h // factor), -(-w // factor)
+        cc, rr = np.meshgrid(np.arange(wc), np.arange(hc))
+        centres = self._origin + (np.stack([cc.ravel(), rr.ravel()], axis=1) + 0.5) * self._res
+        # D at every cell centre; inflated cells are not stepped on.
+        values = self._geodesic(centres)
+        values[inflated.is_occupied(centres)] = np.inf
+        self._values = values.reshape(hc, wc)
+
+    @property
+    def reachable(self) -> bool:
+        return bool(np.isfinite(self._values).any())
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """(k,) free-path length D to the goal, m (inf where no free path leads there)."""
+        return self._geodesic(points)
+
+    def path(self, start: np.ndarray, max_length: float) -> np.ndarray:
+        """(n, 2) the free path from ``start``: ``start``, then cell centres down D, until the
+        goal's cell, a cell with no lower neighbour, or ``max_length`` m of arc."""
+        p = np.asarray(start, dtype=float).reshape(2)
+        hc, wc = self._values.shape
+        c, r = np.floor((p - self._origin) / self._res).astype(int)
+        out = [p]
+        if not (0 <= r < hc and 0 <= c < wc):
+            return np.asarray(out)
+        if not np.isfinite(self._values[r, c]):
+            # Start inside the inflation (beside a wall): enter at the best free neighbour.
+            r0, r1, c0, c1 = max(r - 1, 0), min(r + 2, hc), max(c - 1, 0), min(c + 2, wc)
+            window = self._values[r0:r1, c0:c1]
+            if not np.isfinite(window).any():
+                return np.asarray(out)
+            i, j = np.unravel_index(int(np.argmin(window)), window.shape)
+            r, c = r0 + i, c0 + j
+        length = 0.0
+        offsets = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+        while length < max_length:
+            centre = self._origin + (np.array([c, r]) + 0.5) * self._res
+            length += float(np.linalg.norm(centre - out[-1]))
+            out.append(centre)
+            best, nxt = self._values[r, c], None
+            for dr, dc in offsets:
+                rn, cn = r + dr, c + dc
+                if 0 <= rn < hc and 0 <= cn < wc and self._values[rn, cn] < best:
+                    best, nxt = self._values[rn, cn], (rn, cn)
+            if nxt is None:
+                break
+            r, c = nxt
+        return np.asarray(out)
+
+    def aim(self, start: np.ndarray, reach: float) -> np.ndarray | None:
+        """The route's aim point from ``start`` (class docstring), or None where the straight line
+        to the goal keeps the clearance or no free path is known."""
+        p = np.asarray(start, dtype=float).reshape(2)
+        # A robot standing closer to a wall than the clearance (in a wall lane, pushed) would see
+        # nothing: there the clearance is what it has.
+        here = float(self.static_map.distance(p[None])[0])
+        clearance = min(self.clearance, max(here - 0.02, 0.0))
+        if bool(self.static_map.segment_free(p, self.goal, clearance)[0]):
+            return None
+        path = self.path(p, reach)
+        if path.shape[0] < 2:
+            return None
+        seen = self.static_map.segment_free(np.broadcast_to(p, path.shape), path, clearance)
+        seen[0] = True
+        far = int(np.flatnonzero(seen)[-1])
+        if far == 0:
+            far = 1  # nothing in sight (the robot is in the inflation): the next step of the path
+        return path[far].copy()
+
+
+def route_guide(static_map: StaticMap | None, goal: np.ndarray, *, robot: RobotModel,
+                config: CandidateConfig) -> RouteGuide | None:
+    """The :class:`RouteGuide` of ``config`` (clearance = robot radius + ``route_clearance``), or
+    None without walls, with ``route_guide`` off, or when no free path reaches the goal."""
+    if not config.route_guide or static_map is None or not static_map.occupied.any():
+        return None
+    guide = RouteGuide(static_map, goal, clearance=robot.radius + config.route_clearance,
+                       resolution=config.route_resolution)
+    return guide if guide.reachable else None
 
 
 def wall_lane_points(*, pos: np.ndarray, base: float, along: np.ndarray, reach: float, static_map: StaticMap,
@@ -279,10 +387,35 @@ def dedupe(cands: CandidateSet, distance: float, max_count: int) -> CandidateSet
 
 
 def generate_candidates(*, state: RobotState, robot: RobotModel, goal: np.ndarray, config: CandidateConfig,
-                        triangulation=None, static_map: StaticMap | None = None) -> CandidateSet:
-    """All motion-primitive candidates of one cycle (without the previous choice)."""
+                        triangulation=None, static_map: StaticMap | None = None,
+                        route_aim: np.ndarray | None = None) -> CandidateSet:
+    """All motion-primitive candidates of one cycle (without the previous choice). With
+    ``route_aim`` (:meth:`RouteGuide.aim`), beside the targets laid out toward the goal: the aim
+    and the points +-``lane_offsets`` across the line to it at its distance (kind "goal", right
+    after the goal's target), and one more candidate that drives to the aim at full speed and
+    stands (an aim at a corner closer than the reach would otherwise be approached at
+    |aim - p| / T)."""
     targets, kind, face = candidate_targets(state=state, robot=robot, goal=goal, config=config,
                                             triangulation=triangulation, static_map=static_map)
+    if route_aim is not None:
+        aim = np.asarray(route_aim, dtype=float).reshape(2)
+        pos = np.array([state.x, state.y])
+        d_aim = float(np.linalg.norm(aim - pos))
+        extra = [aim]
+        if d_aim > 1e-6 and config.lane_offsets:
+            across = np.array([-(aim - pos)[1], (aim - pos)[0]]) / d_aim
+            off = np.asarray(config.lane_offsets, dtype=float)
+            off = np.concatenate([off, -off])
+            off = off[np.abs(off) < d_aim]
+            ahead = np.sqrt(d_aim ** 2 - off ** 2)
+            extra.append(pos + ahead[:, None] * (aim - pos) / d_aim + off[:, None] * across)
+        extra = np.vstack(extra)
+        if static_map is not None:
+            extra = extra[static_map.distance(extra) > robot.radius]
+        at = 1 if config.include_goal else 0
+        targets = np.vstack([targets[:at], extra, targets[at:]])
+        kind = np.concatenate([kind[:at], np.full(extra.shape[0], KIND_GOAL), kind[at:]])
+        face = np.concatenate([face[:at], np.full(extra.shape[0], -1), face[at:]])
     cands = rollout_to_targets(state=state, robot=robot, targets=targets, config=config, kind=kind, face=face)
     stop = np.flatnonzero(cands.kind == KIND_STOP)
     if stop.size:
@@ -304,6 +437,15 @@ def generate_candidates(*, state: RobotState, robot: RobotModel, goal: np.ndarra
         arrive = np.full(quick.shape[0], config.wall_lane_arrival * config.horizon)
         fast = rollout_to_targets(state=state, robot=robot, targets=quick, config=config, arrive=arrive)
         cands = CandidateSet.concatenate([cands, dedupe(fast, config.dedupe_distance, room)])
+    room = config.max_candidates - len(cands)
+    if route_aim is not None and room > 0:
+        vmax = min(config.max_speed, robot.max_speed)
+        aim = np.asarray(route_aim, dtype=float).reshape(2)
+        d_aim = float(np.hypot(aim[0] - state.x, aim[1] - state.y))
+        arrive = np.array([min(max(d_aim / vmax, config.dt), config.horizon)])
+        fast = rollout_to_targets(state=state, robot=robot, targets=aim[None], config=config,
+                                  kind=np.array([KIND_GOAL]), arrive=arrive)
+        cands = CandidateSet.concatenate([cands, fast])
     return cands
 
 
@@ -380,6 +522,8 @@ __all__ = [
     "rollout_to_targets",
     "candidate_targets",
     "wall_lane_points",
+    "RouteGuide",
+    "route_guide",
     "generate_candidates",
     "continue_trajectory",
     "braking_candidate",

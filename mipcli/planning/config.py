@@ -42,6 +42,13 @@ class CandidateConfig:
     toward the goal and a full stop (braking where it is). ``heading_gain`` 1/s steers the primitive
     toward its target. Candidates whose end points lie within ``dedupe_distance`` m of another are
     dropped; at most ``max_candidates`` are kept (nearest-to-goal first among the extras).
+    ``route_guide``: where the straight segment to the goal passes closer than the robot radius +
+    ``route_clearance`` m to a wall, targets are added at the farthest point in sight on the
+    static map's shortest free path (the complete-ratio metric's grid at ``route_resolution`` m,
+    walls inflated by that clearance) within reach and +-``lane_offsets`` beside it, one more
+    candidate drives there at full speed, and the planner measures progress as that path's length
+    to the goal
+    (:class:`mipcli.planning.candidates.RouteGuide`).
     """
 
     horizon: float = 4.0
@@ -61,6 +68,9 @@ class CandidateConfig:
     heading_gain: float = 2.5
     dedupe_distance: float = 0.15
     max_candidates: int = 160
+    route_guide: bool = True
+    route_clearance: float = 0.1
+    route_resolution: float = 0.1
 
 
 @dataclass(frozen=True, kw_only=True)

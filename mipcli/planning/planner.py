@@ -212,6 +212,7 @@ class Planner:
         self._fdp = _FDPAdapter(self.config)
         self._blas = None
         self._flow = None  # (time, prediction) predicted by the planner itself
+        self._route = None  # (key, RouteGuide or None, map) for the current static map and goal
 
     def reset(self, *, seed: int | None = None) -> None:
         from dataclasses import replace
@@ -237,6 +238,15 @@ class Planner:
                                   robot=obs.robot.position, goal=goal)
         self._flow = (obs.time, prediction)
         return prediction
+
+    def route_for(self, static_map, goal: np.ndarray, robot: RobotModel):
+        """The :class:`~mipcli.planning.candidates.RouteGuide` for this map and goal (built once,
+        then reused while both stay the same), or None."""
+        key = (id(static_map), tuple(np.round(goal, 6)), robot.radius)
+        if self._route is None or self._route[0] != key:
+            guide = cand_mod.route_guide(static_map, goal, robot=robot, config=self.config.candidates)
+            self._route = (key, guide, static_map)  # the map is held so its id is not reused
+        return self._route[1]
 
     def _blas_limit(self):
         if self.config.blas_threads <= 0:
@@ -285,8 +295,13 @@ class Planner:
         lap("triangulation")
 
         ccfg = cfg.candidates
+        reach = min(ccfg.max_speed, robot.max_speed) * ccfg.horizon
+        route = self.route_for(static_map, goal, robot)
+        aim = route.aim(pos, reach) if route is not None and not reached else None
+        if aim is not None:
+            notes.append(f"walls block the straight line: aiming along the map's free path at ({aim[0]:.2f}, {aim[1]:.2f})")
         cands = cand_mod.generate_candidates(state=state, robot=robot, goal=goal, config=ccfg, triangulation=tri,
-                                             static_map=static_map)
+                                             static_map=static_map, route_aim=aim)
         kept_index = None
         if kept_is_candidate(self.consistency, cfg.consistency) and not reached:
             prev = cand_mod.continue_trajectory(previous=self.consistency.kept, state=state, robot=robot, config=ccfg)
@@ -364,8 +379,15 @@ class Planner:
 
         d_now = float(np.linalg.norm(goal - pos))
         d_end = np.linalg.norm(cands.xy[:, -1] - goal, axis=1)
-        lost = lost_progress(d_now, d_end, reach=min(ccfg.max_speed, robot.max_speed) * ccfg.horizon,
-                             retreat_factor=cfg.retreat_factor)
+        if aim is not None:
+            # Along the map's free path: straight-line progress toward a goal behind a wall
+            # rewards ending against that wall (docs/method.md, "Candidates").
+            d_path = route.distance(np.vstack([pos[None], cands.xy[:, -1]]))
+            if np.isfinite(d_path[0]):
+                # An end with no free path (off the map) counts as a retreat by the reach.
+                d_now = float(d_path[0])
+                d_end = np.where(np.isfinite(d_path[1:]), d_path[1:], d_now + reach)
+        lost = lost_progress(d_now, d_end, reach=reach, retreat_factor=cfg.retreat_factor)
         effort = _effort(cands, robot)
         cost = (cfg.w_idp * np.nan_to_num(idp) + cfg.w_fdp * np.nan_to_num(fdp) + cfg.w_progress * lost
                 + cfg.w_smooth * effort)
@@ -418,7 +440,8 @@ class Planner:
             # unreacting motion run away with the stream (docs/method.md, "Progress against a
             # flow: diagnosis"), so the preference is among those that end at most no_contact_retreat m
             # behind the robot along the direction to the goal (stepping aside, not running away).
-            u_goal = (goal - pos) / max(d_now, 1e-9)
+            toward = goal if aim is None else aim
+            u_goal = (toward - pos) / max(float(np.linalg.norm(toward - pos)), 1e-9)
             holds = (cands.xy[:, -1] - pos) @ u_goal >= -cfg.safety.no_contact_retreat
             best = ok & ~touched & holds
             best = best if best.any() else ok
