@@ -4,7 +4,9 @@
 
 1. ITT: Delaunay triangulation of the pedestrians, the goal and the walls' boundary points.
 2. Candidates: motion primitives toward points in the faces within reach and in the free space
-   around the crowd, toward the goal, a stop, and the kept previous choice (consistency).
+   around the crowd, toward the goal, a stop, and the kept previous choice (consistency); where
+   walls block the straight line to the goal, also toward a point on the map's free path
+   (:class:`mipcli.planning.candidates.RouteGuide`).
 3. Pre-filter: drop candidates too close to walls; NID sampling; passive safety (braking from the
    end of the safe zone).
 4. IDP of the survivors: PID once, TID per candidate (restricted to the groups it touches),
@@ -12,7 +14,8 @@
 5. FDP of the survivors' end states (flow-sensitive triangle search + GP MAP).
 6. cost = w_idp IDP + w_fdp FDP + w_progress lost_progress + w_smooth effort, with
    lost_progress = max(|p_T - g| - max(|p_0 - g| - v_max T, 0), 0)
-   + retreat_factor max(|p_T - g| - |p_0 - g|, 0) (m, 0 for ideal progress; :func:`lost_progress`) and
+   + retreat_factor max(|p_T - g| - |p_0 - g|, 0) (m, 0 for ideal progress; :func:`lost_progress`;
+   |p - g| is the free-path length on the map where the route guide has an aim) and
    effort = mean_k (dv_k / (a_max dt))^2 + (dw_k / (w'_max dt))^2 (dimensionless; steering rate
    for Ackermann); the kept candidate's cost times 1 - beta lambda^count.
 7. Post-check against the pedestrians' robot-absent paths (the PID's expected paths, over the
