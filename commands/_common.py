@@ -263,7 +263,10 @@ def say_if_compiling(modules: Iterable[str] | None = None, *, quiet: bool = Fals
 
     cold = cold_kernels(PLANNER_KERNELS if modules is None else modules)
     if cold:
-        say(f"mip: compiling {len(cold)} numba kernel(s) on first use (cached afterwards); this can take a minute")
+        from mipcli.bench.estimate import count_words
+
+        say(f"mip: compiling {count_words(len(cold), 'numba kernel')} on first use (cached afterwards); "
+            "this can take a minute")
 
 
 __all__ = [

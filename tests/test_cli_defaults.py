@@ -83,7 +83,11 @@ def test_the_compile_note_is_one_line_and_only_when_cold(monkeypatch, capsys):
     monkeypatch.setattr(mipcli.jit, "cold_kernels", lambda modules: ["m.kernel"])
     say_if_compiling()
     say_if_compiling(quiet=True)
-    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "compiling 1 numba kernel on" in err and "(s)" not in err
+    monkeypatch.setattr(mipcli.jit, "cold_kernels", lambda modules: ["m.a", "m.b"])
+    say_if_compiling()
+    assert "compiling 2 numba kernels on" in capsys.readouterr().err
     monkeypatch.setattr(mipcli.jit, "cold_kernels", lambda modules: [])
     say_if_compiling()
     assert capsys.readouterr().err == ""
