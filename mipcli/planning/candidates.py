@@ -27,8 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mipcli.geometry import StaticMap
-from mipcli.metrics.progress import GeodesicDistance
+from mipcli.geometry import GeodesicDistance, StaticMap
 from mipcli.robot import RobotModel
 from mipcli.types import RobotState, Trajectory
 
@@ -159,7 +158,7 @@ class RouteGuide:
     straight line (docs/method.md, "Candidates").
 
     The map is inflated by ``clearance`` m (robot radius plus margin: cells whose signed distance is
-    at most that count as walls) and :class:`mipcli.metrics.progress.GeodesicDistance` (the
+    at most that count as walls) and :class:`mipcli.geometry.GeodesicDistance` (the
     complete-ratio metric's Dijkstra field, 8-connected, ``resolution`` m) gives D(p), the free-path
     length to the goal (m). The path from p descends D cell by cell (8 neighbours, strictly
     decreasing). :meth:`aim` is the farthest point of that path within arc length ``reach`` that the
