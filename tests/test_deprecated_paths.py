@@ -41,6 +41,9 @@ def _fresh(name: str):
     return importlib.import_module(name)
 
 
+# Importing a moved module anew imports its deprecated parent package anew too; that warning is
+# tested on its own (test_from_import_of_an_old_path_works) and would only be noise here.
+@pytest.mark.filterwarnings("ignore:mipcli.log.pipeline is deprecated:DeprecationWarning")
 @pytest.mark.parametrize("old,name,home", MOVED, ids=[f"{o}.{n}" for o, n, _ in MOVED])
 def test_an_old_path_gives_the_same_object_and_warns(old, name, home):
     with pytest.warns(DeprecationWarning, match=f"{old} is deprecated"):
@@ -60,7 +63,12 @@ def test_the_moved_evaluations_are_the_stage_packages_own():
 
 
 def test_from_import_of_an_old_path_works():
-    _fresh("mipcli.log.pipeline.score")
+    with pytest.warns(DeprecationWarning) as record:
+        _fresh("mipcli.log.pipeline.score")
+    said = [str(w.message) for w in record]
+    # The old module and its old parent package each name their new home.
+    assert any(m.startswith("mipcli.log.pipeline.score is deprecated") for m in said)
+    assert any(m.startswith("mipcli.log.pipeline is deprecated") and "mipcli.pipeline" in m for m in said)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         from mipcli.log.pipeline.score import read_table, score_log  # noqa: F401
