@@ -74,7 +74,9 @@ def test_from_import_of_an_old_path_works():
         from mipcli.log.pipeline.score import read_table, score_log  # noqa: F401
         from mipcli.log.pipeline import track  # noqa: F401
     assert any("read_table is deprecated; use mipcli.metrics.table.read_table" in str(w.message) for w in caught)
-    assert track.truth_table is importlib.import_module("mipcli.pipeline.track").truth_table
+    with warnings.catch_warnings():  # the name's own warning is the first test's subject
+        warnings.simplefilter("ignore", DeprecationWarning)
+        assert track.truth_table is importlib.import_module("mipcli.pipeline.track").truth_table
 
 
 def test_an_unknown_name_on_an_old_path_is_an_attribute_error():
