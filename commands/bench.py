@@ -47,7 +47,7 @@ class _ConfirmationNeeded(MipError):
 def register(app: typer.Typer) -> None:
     @app.command(epilog=EXAMPLES)
     def bench(
-        output: Annotated[Path, typer.Option("-o", "--output", metavar="DIR", help="Folder for episode logs, scores.csv and the report.")] = Path("bench"),
+        output: Annotated[Path, typer.Option("-o", "--output", metavar="DIR", help="Folder for episode logs, scores.csv, cost.csv and the report.")] = Path("bench"),
         scenarios: Annotated[Optional[str], typer.Option("--scenarios", metavar="A,B", help="Comma-separated scenarios (default: the paper's 12 configurations + 2 open-terrain densities).", show_default=False)] = None,
         policies: Annotated[Optional[str], typer.Option("--policies", metavar="P,Q", help="Comma-separated policies (default: mip and every baseline; see --list-policies).", show_default=False)] = None,
         episodes: Annotated[Optional[int], typer.Option("--episodes", metavar="N", help=f"Episodes per scenario and policy (default: {DEFAULT_EPISODES}).", show_default=False)] = None,
@@ -68,7 +68,8 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Run scenarios x policies x episodes, score every episode and write the report.
 
-        Writes one MCAP log per episode, DIR/scores.csv and the report (DIR/report/). Every policy
+        Writes one MCAP log per episode, DIR/scores.csv, DIR/cost.csv (CPU seconds per simulated
+        second by policy, also printed) and the report (DIR/report/). Every policy
         meets the same crowds. The size of the grid and an estimate of its time are printed first;
         the full grid runs only with --yes.
         """
@@ -77,8 +78,10 @@ def register(app: typer.Typer) -> None:
             PAPER_SCENARIOS,
             SMOKE_POLICIES,
             SMOKE_SCENARIOS,
+            COST_FILE,
             BenchGrid,
             parse_sweep,
+            read_cost,
             run_benchmark,
             validate_grid,
         )
@@ -138,6 +141,10 @@ def register(app: typer.Typer) -> None:
         for line in failures:
             say(f"failed: {line}", quiet=quiet)
         say(f"scores: {output / 'scores.csv'} ({count_words(len(table), 'episode')}, {len(failures)} failed)", quiet=quiet)
+        cost = read_cost(output)
+        if len(cost):
+            rates = ", ".join(f"{r.policy} {r.cpu_per_simulated_s:.2f}" for r in cost.itertuples())
+            say(f"CPU s per simulated second: {rates} ({output / COST_FILE})", quiet=quiet)
         if report:
             from mipcli.report import summary_report
 

@@ -2,6 +2,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from mipcli.bench.grid import BenchGrid, episode_seed, parse_sweep
@@ -86,3 +87,31 @@ def test_sweep_points_reach_the_right_tables():
     assert policy == "mip-fdp-only" and cfg["policy"]["mip-fdp-only"]["planner"] == {"w_fdp": 2.0}
     with pytest.raises(ConfigError):
         apply_overrides({}, EpisodeSpec(scenario="NC-UT", policy="mip", episode=0, seed=1, overrides=(("nope.x", 1),)))
+
+
+def test_cost_by_policy_is_cpu_over_simulated_time_and_stays_out_of_the_scores():
+    from mipcli.bench.estimate import cost_table
+
+    rows = pd.DataFrame([
+        {"policy": "mip", "cpu_s": 6.0, "simulated_s": 20.0},
+        {"policy": "mip", "cpu_s": 4.0, "simulated_s": 5.0},   # a short episode weighs by its length
+        {"policy": "orca", "cpu_s": 0.5, "simulated_s": 20.0},
+        {"policy": "orca", "cpu_s": np.nan, "simulated_s": np.nan},  # a failed episode
+    ])
+    cost = cost_table(rows).set_index("policy")
+    assert cost.loc["mip", "cpu_per_simulated_s"] == pytest.approx(10.0 / 25.0)
+    assert cost.loc["orca", "episodes"] == 1 and cost.loc["orca", "cpu_per_simulated_s"] == pytest.approx(0.025)
+    assert cost_table(pd.DataFrame([{"policy": "mip"}])).empty  # rows of an older run
+
+
+def test_a_grid_writes_its_cost_apart_from_its_scores(tmp_path):
+    from mipcli.bench import COST_FILE, SCORES_FILE, read_cost, run_benchmark
+
+    grid = BenchGrid(scenarios=("OPEN-LOW-DT",), policies=("straight",), episodes=1)
+    table = run_benchmark(grid, outdir=tmp_path, config={"bench": {"duration": 1.0}}, workers=1)
+    scores = pd.read_csv(tmp_path / SCORES_FILE)
+    assert "cpu_s" not in scores.columns and "cpu_s" not in table.columns  # scores repeat run to run
+    cost = read_cost(tmp_path)
+    assert (tmp_path / COST_FILE).is_file() and list(cost["policy"]) == ["straight"]
+    assert cost["simulated_s"].iloc[0] == pytest.approx(1.0, abs=0.11) and cost["cpu_s"].iloc[0] > 0
+    assert read_cost(tmp_path / "nothing").empty

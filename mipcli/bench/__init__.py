@@ -28,6 +28,7 @@ from mipcli.bench.runner import finished_rows, row_path, run_grid, score_table
 from mipcli.errors import ConfigError
 
 SCORES_FILE = "scores.csv"
+COST_FILE = "cost.csv"
 
 
 def validate_grid(grid: BenchGrid) -> None:
@@ -57,9 +58,8 @@ def run_benchmark(
     resume: bool = False,
     on_done: Callable[[EpisodeSpec, dict], None] | None = None,
 ) -> pd.DataFrame:
-    """Run the grid and write ``outdir/scores.csv`` (one row per episode); returns the table."""
-    from mipcli.metrics.table import write_table
-
+    """Run the grid and write ``outdir/scores.csv`` (one row per episode) and ``outdir/cost.csv``
+    (CPU per simulated second by policy); returns the scores."""
     validate_grid(grid)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -71,10 +71,30 @@ def run_benchmark(
         # `--resume` runs the rest.
         done = finished_rows(grid.specs(), outdir)
         if done:
-            write_table(score_table(done), str(outdir / SCORES_FILE))
+            _write_tables(score_table(done), outdir)
         raise
-    write_table(table, str(outdir / SCORES_FILE))
-    return table
+    return _write_tables(table, outdir)
+
+
+def _write_tables(table: pd.DataFrame, outdir: Path) -> pd.DataFrame:
+    """``scores.csv`` without the per-episode cost, which goes to ``cost.csv`` by policy (CPU time
+    differs run to run; the scores must not). Returns the scores."""
+    from mipcli.bench.estimate import COST_COLUMNS, cost_table
+    from mipcli.metrics.table import write_table
+
+    write_table(table.drop(columns=[c for c in COST_COLUMNS if c in table.columns]), str(outdir / SCORES_FILE))
+    cost = cost_table(table)
+    if len(cost):
+        write_table(cost, str(outdir / COST_FILE))
+    return table.drop(columns=[c for c in COST_COLUMNS if c in table.columns])
+
+
+def read_cost(outdir: Path) -> pd.DataFrame:
+    """The grid's ``cost.csv`` (:func:`mipcli.bench.estimate.cost_table`), empty without one."""
+    from mipcli.bench.estimate import cost_table
+
+    path = Path(outdir) / COST_FILE
+    return pd.read_csv(path) if path.is_file() else cost_table(pd.DataFrame())
 
 
 __all__ = [
@@ -85,6 +105,8 @@ __all__ = [
     "SMOKE_POLICIES",
     "SMOKE_SCENARIOS",
     "SCORES_FILE",
+    "COST_FILE",
+    "read_cost",
     "apply_overrides",
     "episode_seed",
     "finished_rows",

@@ -7,6 +7,8 @@ not on the process or machine it ran in.
 
 from __future__ import annotations
 
+import time
+
 import copy
 from pathlib import Path
 from typing import Any
@@ -68,6 +70,7 @@ def run_spec(spec: EpisodeSpec, outdir: str, config: dict) -> dict[str, Any]:
     from mipcli.robot import robot_from_config
     from mipcli.sim import SimParams, run_episode
 
+    started = time.process_time()
     cfg, policy = apply_overrides(config, spec)
     bench = section(cfg, "bench")
     sensors = tuple(bench.get("sensors", ()))
@@ -93,4 +96,8 @@ def run_spec(spec: EpisodeSpec, outdir: str, config: dict) -> dict[str, Any]:
     out = {k: (v.item() if hasattr(v, "item") else v) for k, v in row.iloc[0].to_dict().items()}
     out.update(spec.as_row())
     out["log"] = str(spec.relative_path())
+    # What the episode cost (this process's CPU, simulation to score) against what it simulated:
+    # kept apart from the scores (mipcli.bench.estimate.COST_COLUMNS), which must repeat run to run.
+    out["cpu_s"] = time.process_time() - started
+    out["simulated_s"] = float(episode.outcome.time)
     return out

@@ -53,6 +53,29 @@ def grid_cpu_seconds(specs: Iterable[EpisodeSpec], durations: Mapping[str, float
     return sum(_rate(s.policy) * float(durations[s.scenario]) for s in specs)
 
 
+# Per-episode cost, measured by run_spec; not scores (they change with the machine and its load).
+COST_COLUMNS = ("cpu_s", "simulated_s")
+
+
+def cost_table(rows: "pd.DataFrame") -> "pd.DataFrame":
+    """CPU per simulated second by policy from a grid's rows: ``policy``, ``episodes``, ``cpu_s``
+    (s, the episodes' process CPU time from simulation to score), ``simulated_s`` (s, their
+    simulated length) and ``cpu_per_simulated_s`` = cpu_s / simulated_s, the quantity of
+    :data:`CPU_PER_SIM_SECOND`. Rows without the cost columns (failed episodes, rows of an older
+    run) are left out; empty when none has them."""
+    import pandas as pd
+
+    names = ["policy", "episodes", "cpu_s", "simulated_s", "cpu_per_simulated_s"]
+    if rows.empty or not set(COST_COLUMNS) <= set(rows.columns):
+        return pd.DataFrame(columns=names)
+    have = rows.dropna(subset=list(COST_COLUMNS))
+    have = have[have["simulated_s"] > 0]
+    out = have.groupby("policy", sort=True).agg(episodes=("cpu_s", "size"), cpu_s=("cpu_s", "sum"),
+                                                 simulated_s=("simulated_s", "sum")).reset_index()
+    out["cpu_per_simulated_s"] = out["cpu_s"] / out["simulated_s"]
+    return out[names]
+
+
 def count_words(n: int, singular: str, plural: str | None = None) -> str:
     """``1 policy``, ``3 policies``."""
     return f"{n} {singular if n == 1 else (plural or singular + 's')}"
@@ -87,4 +110,4 @@ def format_duration(seconds: float) -> str:
     return f"{seconds / 86400:.1f} days"
 
 
-__all__ = ["CPU_PER_SIM_SECOND", "grid_cpu_seconds", "format_duration", "describe_grid", "count_words"]
+__all__ = ["CPU_PER_SIM_SECOND", "COST_COLUMNS", "cost_table", "grid_cpu_seconds", "format_duration", "describe_grid", "count_words"]
