@@ -73,14 +73,19 @@ def test_sweep_points_reach_the_right_tables():
                        overrides=(("robot.max_speed", 1.5), ("planner.w_idp", 9.0)))
     cfg, policy = apply_overrides({"policy": {"mip": {"planner": {"w_fdp": 1.0}}}}, spec)
     assert policy == "mip" and cfg["robot"]["max_speed"] == 1.5
-    # The planner's own candidate cap follows a swept top speed.
-    assert cfg["policy"]["mip"]["planner"] == {"w_fdp": 1.0, "w_idp": 9.0, "candidates": {"max_speed": 1.5}}
+    assert cfg["policy"]["mip"]["planner"] == {"w_fdp": 1.0, "w_idp": 9.0}
+    # The planner's candidates follow a swept top speed (their own cap is unset by default) and
+    # keep a cap set explicitly in the config.
+    from mipcli.planning.config import planner_config
+
+    planner = planner_config(cfg["policy"]["mip"]["planner"])
+    assert planner.candidates.speed_cap(cfg["robot"]["max_speed"]) == 1.5
     capped = {"policy": {"mip": {"planner": {"candidates": {"max_speed": 1.0}}}}}
     cfg, _ = apply_overrides(capped, spec)
-    assert cfg["policy"]["mip"]["planner"]["candidates"] == {"max_speed": 1.0}  # an explicit cap is kept
+    assert planner_config(cfg["policy"]["mip"]["planner"]).candidates.speed_cap(cfg["robot"]["max_speed"]) == 1.0
     cfg, _ = apply_overrides({}, EpisodeSpec(scenario="NC-UT", policy="orca", episode=0, seed=1,
                                              overrides=(("robot.max_speed", 2.0),)))
-    assert cfg == {"robot": {"max_speed": 2.0}}  # baselines read the robot's cap alone
+    assert cfg == {"robot": {"max_speed": 2.0}}  # a sweep point touches nothing else
     # The paper's "horizon 0 s" is the FDP-only planner, with the planner table carried over.
     zero = EpisodeSpec(scenario="NC-UT", policy="mip", episode=0, seed=1, overrides=(("planner.candidates.horizon", 0),))
     cfg, policy = apply_overrides({"policy": {"mip": {"planner": {"w_fdp": 2.0}}}}, zero)

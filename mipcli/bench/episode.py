@@ -51,13 +51,6 @@ def apply_overrides(config: dict, spec: EpisodeSpec) -> tuple[dict, str]:
         # The planner table belongs to the variant now run.
         tables = cfg.setdefault("policy", {})
         tables[_FDP_ONLY] = tables.pop(spec.policy, tables.get(_FDP_ONLY, {}))
-    swept = dict(spec.overrides)
-    if "robot.max_speed" in swept and policy.startswith("mip"):
-        # The planner's candidates carry their own cap (planner.candidates.max_speed, the paper's
-        # 1.2 m/s): without raising it too, a swept top speed above 1.2 m/s would still drive at 1.2.
-        # A cap set explicitly, by the config or by the sweep, is kept.
-        candidates = cfg.setdefault("policy", {}).setdefault(policy, {}).setdefault("planner", {}).setdefault("candidates", {})
-        candidates.setdefault("max_speed", swept["robot.max_speed"])
     return cfg, policy
 
 

@@ -104,7 +104,7 @@ def rollout_to_targets(*, state: RobotState, robot: RobotModel, targets: np.ndar
     T = times.size - 1
     dt = config.dt
     horizon = np.full(K, times[-1]) if arrive is None else np.asarray(arrive, dtype=float).reshape(K)
-    vmax = min(config.max_speed, robot.max_speed)
+    vmax = config.speed_cap(robot.max_speed)
     ack = robot.kinematics == "ackermann"
     xy = np.empty((K, T + 1, 2))
     th = np.empty((K, T + 1))
@@ -295,7 +295,7 @@ def _wall_lanes(*, state: RobotState, robot: RobotModel, goal: np.ndarray, confi
     pos = np.array([state.x, state.y])
     to_goal = np.asarray(goal, dtype=float)[:2] - pos
     base = np.arctan2(to_goal[1], to_goal[0]) if np.linalg.norm(to_goal) > 1e-6 else state.theta
-    reach = min(config.max_speed, robot.max_speed) * config.horizon
+    reach = config.speed_cap(robot.max_speed) * config.horizon
     along = np.concatenate([reach * np.asarray(config.free_radii, dtype=float), [config.wall_lane_near]])
     return wall_lane_points(pos=pos, base=base, along=along, reach=reach, static_map=static_map,
                             clearance=robot.radius + config.wall_clearance, step=config.wall_lane_step)
@@ -309,7 +309,7 @@ def candidate_targets(*, state: RobotState, robot: RobotModel, goal: np.ndarray,
     walls (:func:`wall_lane_points`). Points closer to walls than the robot's radius
     are left out."""
     pos = np.array([state.x, state.y])
-    reach = min(config.max_speed, robot.max_speed) * config.horizon
+    reach = config.speed_cap(robot.max_speed) * config.horizon
     goal = np.asarray(goal, dtype=float)[:2]
     to_goal = goal - pos
     dgoal = float(np.linalg.norm(to_goal))
@@ -438,7 +438,7 @@ def generate_candidates(*, state: RobotState, robot: RobotModel, goal: np.ndarra
         cands = CandidateSet.concatenate([cands, dedupe(fast, config.dedupe_distance, room)])
     room = config.max_candidates - len(cands)
     if route_aim is not None and room > 0:
-        vmax = min(config.max_speed, robot.max_speed)
+        vmax = config.speed_cap(robot.max_speed)
         aim = np.asarray(route_aim, dtype=float).reshape(2)
         d_aim = float(np.hypot(aim[0] - state.x, aim[1] - state.y))
         arrive = np.array([min(max(d_aim / vmax, config.dt), config.horizon)])

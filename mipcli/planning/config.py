@@ -28,8 +28,10 @@ RobotTerm = Literal["graded", "indicator"]
 class CandidateConfig:
     """Motion-primitive candidates (section "Sampling-based Trajectory Generation").
 
-    ``horizon`` s and ``dt`` s give the time grid (40 steps by default); ``max_speed`` m/s caps the
-    robot model's own limit (the paper's v_max). Targets: the centroid of every triangle face whose
+    ``horizon`` s and ``dt`` s give the time grid (40 steps by default); ``max_speed`` m/s, when
+    set, caps the robot model's own limit further; unset (the default) the candidates drive up to
+    ``robot.max_speed`` (the paper's v_max, 1.2 m/s on the default robot), so raising the robot's
+    limit raises theirs (:meth:`speed_cap`). Targets: the centroid of every triangle face whose
     centroid lies within reach plus ``face_samples`` extra points inside it, and a polar grid of
     ``free_angles`` directions x ``free_radii`` (fractions of the reach) outside the pedestrians'
     hull, points on the same circles +-``lane_offsets`` m beside the line to the goal (lanes
@@ -53,7 +55,7 @@ class CandidateConfig:
 
     horizon: float = 4.0
     dt: float = 0.1
-    max_speed: float = 1.2
+    max_speed: float | None = None
     face_samples: int = 2
     free_angles: int = 16
     free_radii: tuple[float, ...] = (1.0, 0.6, 0.3)
@@ -71,6 +73,10 @@ class CandidateConfig:
     route_guide: bool = True
     route_clearance: float = 0.1
     route_resolution: float = 0.1
+
+    def speed_cap(self, robot_max_speed: float) -> float:
+        """The candidates' top speed (m/s): the robot's, or ``max_speed`` where that is lower."""
+        return robot_max_speed if self.max_speed is None else min(self.max_speed, robot_max_speed)
 
 
 @dataclass(frozen=True, kw_only=True)

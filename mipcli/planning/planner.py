@@ -298,7 +298,7 @@ class Planner:
         lap("triangulation")
 
         ccfg = cfg.candidates
-        reach = min(ccfg.max_speed, robot.max_speed) * ccfg.horizon
+        reach = ccfg.speed_cap(robot.max_speed) * ccfg.horizon
         route = self.route_for(static_map, goal, robot)
         aim = route.aim(pos, reach) if route is not None and not reached else None
         if aim is not None:
