@@ -188,3 +188,88 @@ def test_cycle_diagnosis_categories():
                           **where)["category"] == "forward chosen"
     assert classify_cycle(table([stop[:3] + (False,) + stop[4:]]), **where)["category"] == "fallback"
     assert classify_cycle(table([stop, back]), **where)["category"] == "no forward candidate"
+
+
+def test_oncoming_exposure_counts_the_people_who_would_walk_into_a_standing_robot():
+    # The robot heads -x; exposure of an end point at the origin, collision distance 0.74 m, band 0.5 m.
+    from mipcli.planning.safety import oncoming_exposure
+
+    def exposure(p, v, window=6.0):
+        return oncoming_exposure(ends=np.zeros((1, 2)), positions=np.array([p], dtype=float),
+                                 velocities=np.array([v], dtype=float), travel=np.array([-1.0, 0.0]),
+                                 radius=0.74, band=0.5, window=window, min_speed=0.3)[0]
+
+    assert exposure([-3.0, 0.0], [1.2, 0.0]) == pytest.approx(1.0)  # straight at it
+    assert exposure([-3.0, 0.5], [1.2, 0.0]) == pytest.approx(1.0)  # passes inside the collision distance
+    assert exposure([-3.0, 0.99], [1.2, 0.0]) == pytest.approx(0.5)  # 0.25 m beyond it: half
+    assert exposure([-3.0, 1.3], [1.2, 0.0]) == 0.0  # passes beyond the band
+    assert exposure([3.0, 0.0], [1.2, 0.0]) == 0.0  # already past, walking away
+    assert exposure([3.0, 0.0], [-1.2, 0.0]) == 0.0  # walking the robot's way (co-flow)
+    assert exposure([0.0, -3.0], [0.0, 1.2]) == 0.0  # crossing, no component against the robot
+    assert exposure([-9.0, 0.0], [1.2, 0.0]) == 0.0  # still 9 m away: not within the 6 s window
+    assert exposure([-9.0, 0.0], [1.2, 0.0], window=8.0) == pytest.approx(1.0)
+    # a closest approach beyond the window counts where the walker is at the window's end
+    assert exposure([-8.2, 0.0], [1.2, 0.0]) == pytest.approx((0.74 + 0.5 - 1.0) / 0.5)  # 1 m short at 6 s
+
+
+def test_where_it_waits_the_robot_stands_beside_the_stream_not_in_it():
+    # Two aware lanes of walkers come at the robot (y = 1.5 and 2.3, first 2 m ahead); the lane at
+    # the lower wall (y < 0.9) is free. Without the exposure term the cheapest survivor ends at
+    # y = 1.9, between the two lanes, where ten walkers' unreacting paths sweep it; with it the
+    # robot waits in the lane at the wall, nearer the wall (y = 0) than the stream's centre (1.9 m).
+    from mipcli.planning.config import planner_config
+    from mipcli.planning.safety import oncoming_exposure
+
+    crowd = _stream(first=18.0)
+    obs = _obs(crowd, v=0.0, theta=np.pi, static_map=_corridor())
+    ends = {}
+    for w in (0.0, 1.0):
+        d = Planner(planner_config({"w_exposure": w}), UNICYCLE).plan(obs)
+        assert not d.fallback
+        ends[w] = d.trajectory.xy[-1]
+        if w:
+            chosen = d.candidates[d.candidates.chosen].iloc[0]
+            assert chosen.cost == pytest.approx(5 * chosen.idp + chosen.fdp + 2 * chosen.lost_progress
+                                                + 0.05 * chosen.effort + w * chosen.exposure)
+    centre = crowd.positions[:, 1].mean()
+    assert abs(ends[0.0][1] - centre) < 0.5  # in the stream
+    assert ends[1.0][1] < 0.9 and ends[1.0][1] < abs(ends[1.0][1] - centre)  # beside it, at the wall
+    swept = [oncoming_exposure(ends=e[None], positions=crowd.positions, velocities=crowd.velocities,
+                               travel=np.array([-1.0, 0.0]), radius=UNICYCLE.collision_distance, band=0.5,
+                               window=6.0, min_speed=0.3)[0] for e in (ends[0.0], ends[1.0])]
+    assert swept[0] > 9.0 and swept[1] < 3.0
+    # off by default (w_exposure = 0): the cost is the four terms, the exposure column zero
+    assert (Planner(PlannerConfig(), UNICYCLE).plan(obs).candidates.exposure == 0.0).all()
+    with pytest.raises(ValueError, match="w_exposure"):
+        PlannerConfig(w_exposure=-1.0)
+
+
+def test_creeping_toward_an_unaware_walker_only_when_it_can_be_at_rest_before_the_contact():
+    # An unaware walker 2.5 m ahead comes at 1.2 m/s: the robot creeping at 0.3 m/s meets them at
+    # about 1.7 s. With unaware_creep_speed = 0.35 m/s and unaware_creep_after = 1 s the creep is
+    # passively safe (the replanning robot brakes from 0.3 m/s in 0.15 s, long before); the same
+    # walker 1.2 m ahead (contact at 0.6 s, inside the window) must be met at rest, and driving at
+    # 1.2 m/s is unsafe either way. The default (0) is at rest for the unaware, as before.
+    from mipcli.planning import safety
+    from mipcli.planning.config import NIDConfig, SafetyConfig
+    from mipcli.planning.nid import sample_nid
+
+    state = RobotState(t=0.0, x=0.0, y=0.0, theta=0.0, v=0.3)
+    c = cm.rollout_to_targets(state=state, robot=UNICYCLE, targets=np.array([[1.2, 0.0], [4.8, 0.0]]),
+                              config=CandidateConfig())
+    assert c.v[0].max() <= 0.31 and c.v[1].max() > 1.0
+
+    def verdict(x0, creep):
+        crowd = Crowd(ids=[1], positions=[[x0, 0.0]], velocities=[[-1.2, 0.0]])
+        nid = sample_nid(crowd=crowd, times=0.1 * np.arange(1, 41), config=NIDConfig(m=4),
+                         rng=np.random.default_rng(0))
+        cfg = SafetyConfig(unaware_creep_speed=creep, unaware_creep_after=1.0)
+        return safety.passive_safe(cands=c, robot=UNICYCLE, config=cfg, nid=nid, static_map=None,
+                                   aware=np.array([False])).tolist()
+
+    assert verdict(2.5, 0.35) == [True, False]
+    assert verdict(2.5, 0.0) == [False, False]
+    assert verdict(1.2 + 0.74, 0.35) == [False, False]
+    np.testing.assert_allclose(safety.creep_limits(np.array([0.5, 0.9, 1.0, 3.0]),
+                                                   SafetyConfig(unaware_creep_speed=0.2), aware=False),
+                               [1e-3, 1e-3, 0.2, 0.2])

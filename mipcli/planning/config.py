@@ -203,7 +203,10 @@ class SafetyConfig:
     or of every disc a pedestrian could reach at ``reach_speed`` m/s (``mode = "reachable"``);
     a contact counts while the robot moves, faster than ``aware_creep_speed`` m/s for pedestrians
     estimated aware of it (0: at rest for everyone) when the contact is at least ``aware_creep_after``
-    s ahead (sooner, at rest: they have no time to step aside). ``static_margin`` m beyond the robot radius is the
+    s ahead (sooner, at rest: they have no time to step aside), and for everyone else faster than
+    ``unaware_creep_speed`` m/s when the contact is at least ``unaware_creep_after`` s ahead (0,
+    the default: at rest; above 0, a creep the robot brakes from in a fraction of that time, so it
+    is at rest when the contact comes, :func:`mipcli.planning.safety.creep_limits`). ``static_margin`` m beyond the robot radius is the
     clearance to walls over the whole horizon (pre-filter); ``post_check`` collision-checks the
     scored candidates over ``post_check_horizon`` s against the pedestrians' robot-absent paths
     (``post_check_reference = "absent"``: the PID's expected paths, with the same creep rule) or,
@@ -219,6 +222,11 @@ class SafetyConfig:
     be distracted); only candidates that end at most ``no_contact_retreat`` m behind the
     robot's position along the direction to the goal take part (a step aside, not a run) (against a flow, the only paths that touch nobody run
     away with it: docs/method.md, "Progress against a flow: diagnosis").
+    Waiting exposure (:func:`mipcli.planning.safety.oncoming_exposure`, weighted by
+    ``PlannerConfig.w_exposure``): the people walking against the robot's direction of travel
+    faster than ``exposure_min_speed`` m/s whose constant-velocity paths pass a candidate's end
+    point within ``exposure_window`` s, each counted 1 within the collision distance and falling
+    to 0 at ``exposure_band`` m beyond it (where a robot that must wait would be walked into).
     The default is ``"mean"``, not the notes' ``"samples"``: with every sample, a robot among
     walkers 1 m away in a 3 m corridor has no passively safe candidate at all and never moves
     (docs/method.md, "Passive safety").
@@ -231,6 +239,8 @@ class SafetyConfig:
     reach_speed: float = 1.5
     aware_creep_speed: float = 0.4
     aware_creep_after: float = 0.5
+    unaware_creep_speed: float = 0.0
+    unaware_creep_after: float = 1.0
     static_margin: float = 0.05
     post_check: bool = True
     post_check_horizon: float = 4.0
@@ -239,6 +249,9 @@ class SafetyConfig:
     prefer_no_contact: bool = True
     contact_horizon: float = 2.0
     no_contact_retreat: float = 0.75
+    exposure_band: float = 0.5
+    exposure_window: float = 6.0
+    exposure_min_speed: float = 0.3
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -282,7 +295,11 @@ class PlannerConfig:
     cost_k = w_idp * IDP_k + w_fdp * FDP_k + w_progress * lost_progress_k + w_smooth * effort_k,
     every term non-negative (so the consistency discount is a true discount); a retreat (the
     distance by which the end lies farther from the goal than the robot now) counts ``1 + retreat_factor`` times in
-    lost_progress (:func:`mipcli.planning.planner.lost_progress`). ``rate`` Hz is the
+    lost_progress (:func:`mipcli.planning.planner.lost_progress`). With ``w_exposure`` > 0 the
+    cost adds w_exposure * exposure_k, the soft count of oncoming people whose unreacting paths
+    sweep candidate k's end point (:func:`mipcli.planning.safety.oncoming_exposure`, the
+    ``exposure_*`` fields of ``[planner.safety]``): where the robot has to wait, it waits out of
+    the stream (docs/method.md, "Progress against a flow: diagnosis"). ``rate`` Hz is the
     planning rate of ``mip plan``; ``seed`` seeds the NID sampling.
     """
 
@@ -291,6 +308,7 @@ class PlannerConfig:
     w_progress: float = 2.0
     w_smooth: float = 0.05
     retreat_factor: float = 2.0
+    w_exposure: float = 0.0
     goal_tolerance: float = 0.3
     rate: float = 10.0
     seed: int = 0
@@ -307,6 +325,8 @@ class PlannerConfig:
     def __post_init__(self) -> None:
         if self.retreat_factor < 0.0:
             raise ValueError(f"retreat_factor must not be negative, got {self.retreat_factor}")
+        if self.w_exposure < 0.0:
+            raise ValueError(f"w_exposure must not be negative, got {self.w_exposure}")
 
     @property
     def steps(self) -> int:

@@ -392,8 +392,19 @@ class Planner:
                 d_end = np.where(np.isfinite(d_path[1:]), d_path[1:], d_now + reach)
         lost = lost_progress(d_now, d_end, reach=reach, retreat_factor=cfg.retreat_factor)
         effort = _effort(cands, robot)
+        toward = goal if aim is None else aim
+        u_goal = (toward - pos) / max(float(np.linalg.norm(toward - pos)), 1e-9)
+        exposure = np.zeros(K)
+        if cfg.w_exposure > 0.0 and nid.n:
+            # Where the robot may have to stand: people who would walk into it there are hit by
+            # a robot passive safety calls safe (docs/method.md, "Waiting out of the stream").
+            sc = cfg.safety
+            exposure = safety_mod.oncoming_exposure(ends=cands.xy[:, -1], positions=nid.positions,
+                                                    velocities=nid.velocities, travel=u_goal,
+                                                    radius=robot.collision_distance, band=sc.exposure_band,
+                                                    window=sc.exposure_window, min_speed=sc.exposure_min_speed)
         cost = (cfg.w_idp * np.nan_to_num(idp) + cfg.w_fdp * np.nan_to_num(fdp) + cfg.w_progress * lost
-                + cfg.w_smooth * effort)
+                + cfg.w_smooth * effort + cfg.w_exposure * exposure)
         eff = cost.copy()
         if kept_index is not None:
             eff[kept_index] *= discount_factor(self.consistency.count, cfg.consistency)
@@ -409,7 +420,8 @@ class Planner:
                 # a TID path has already stepped out of the candidate's way, so it never meets it.
                 # Aware people may be met by a creeping robot, as in passive safety.
                 creep = safety_mod.creep_limits(nid.times, cfg.safety)
-                still = np.where(aware[:, None], creep[None], 1e-3)
+                slow = safety_mod.creep_limits(nid.times, cfg.safety, aware=False)
+                still = np.where(aware[:, None], creep[None], slow[None])
                 collide[alive] = safety_mod.path_contacts(cands=check["cands"], paths=absent[None], robot=robot,
                                                           positions=nid.positions, times=nid.times,
                                                           horizon=cfg.safety.post_check_horizon,
@@ -443,8 +455,6 @@ class Planner:
             # unreacting motion run away with the stream (docs/method.md, "Progress against a
             # flow: diagnosis"), so the preference is among those that end at most no_contact_retreat m
             # behind the robot along the direction to the goal (stepping aside, not running away).
-            toward = goal if aim is None else aim
-            u_goal = (toward - pos) / max(float(np.linalg.norm(toward - pos)), 1e-9)
             holds = (cands.xy[:, -1] - pos) @ u_goal >= -cfg.safety.no_contact_retreat
             best = ok & ~touched & holds
             best = best if best.any() else ok
@@ -485,6 +495,7 @@ class Planner:
             "fdp": fdp,
             "lost_progress": lost,
             "effort": effort,
+            "exposure": exposure,
             "cost": cost,
             "effective_cost": eff,
             "dropped": dropped.astype(str),

@@ -24,9 +24,14 @@
   robot-absent PID expected paths, or with ``post_check_reference = "tid"`` the TID argmax samples,
   :func:`post_check_collisions`), with the same moving-and-closing rule (``post_check_closing``,
   default on) and, against the robot-absent paths, the same creep rule for aware people.
+- Waiting exposure (:func:`oncoming_exposure`): how many oncoming people's constant-velocity
+  paths sweep a candidate's end point, where the robot stands if it has to wait; a cost term
+  (``PlannerConfig.w_exposure``), not a verdict.
 - Creep rule (:func:`creep_limits`): toward people estimated aware, "moving" means faster than
   ``aware_creep_speed`` only for contacts at least ``aware_creep_after`` s ahead; sooner, above
-  1e-3 m/s (at rest), as for everyone else.
+  1e-3 m/s (at rest), as for everyone else. Toward the others, faster than
+  ``unaware_creep_speed`` for contacts at least ``unaware_creep_after`` s ahead (0, the default:
+  at rest always).
 """
 
 from __future__ import annotations
@@ -204,12 +209,15 @@ def passive_safe(*, cands: CandidateSet, robot: RobotModel, config: SafetyConfig
         # Only once they have had aware_creep_after s to step aside: a contact sooner finds them
         # where they are going now (a walker who has just noticed the robot 1 m away cannot clear it).
         dt = float(cands.times[1] - cands.times[0]) if cands.times.size > 1 else 0.1
-        creep = creep_limits(dt * np.arange(1, ts + S + 1), config)
-        groups = [(~aware, np.full(ts + S, 1e-3))]
+        steps = dt * np.arange(1, ts + S + 1)
+        # People who may not react: at rest, or (unaware_creep_speed > 0) creeping so slowly that a
+        # contact at least unaware_creep_after s ahead leaves the replanning robot time to brake
+        # to rest before it (docs/method.md, "Creeping toward people who may not react").
+        groups = [(~aware, creep_limits(steps, config, aware=False))]
         if config.aware_creep_speed > 0.0:
-            groups.append((aware, creep))
+            groups.append((aware, creep_limits(steps, config)))
         else:
-            groups = [(np.ones(nid.n, dtype=bool), np.full(ts + S, 1e-3))]
+            groups = [(~aware, groups[0][1]), (aware, np.full(ts + S, 1e-3))]
         for who, still in groups:
             if who.any():
                 ok &= _people_clear(nid=_people(nid, who), paths=paths, start=start, moving=speed > still[None],
@@ -217,12 +225,21 @@ def passive_safe(*, cands: CandidateSet, robot: RobotModel, config: SafetyConfig
     return ok.reshape(K, B).any(axis=1)
 
 
-def creep_limits(times: np.ndarray, config: SafetyConfig) -> np.ndarray:
-    """Speed (m/s) above which the robot counts as moving at a contact with someone aware of it,
-    at each of ``times`` (s from now): ``aware_creep_speed`` from ``aware_creep_after`` s on, at
-    rest (1e-3) before."""
+def creep_limits(times: np.ndarray, config: SafetyConfig, *, aware: bool = True) -> np.ndarray:
+    """Speed (m/s) above which the robot counts as moving at a contact with someone aware of it
+    (``aware``) or not, at each of ``times`` (s from now): ``aware_creep_speed`` from
+    ``aware_creep_after`` s on (``unaware_creep_speed`` from ``unaware_creep_after`` s on), at
+    rest (1e-3) before. The unaware rule is Fraichard's at-rest condition under replanning: from
+    speed v the robot brakes to rest in v / a_max s (0.1 s from 0.2 m/s at 2 m/s^2), so a contact
+    predicted at least ``unaware_creep_after`` s ahead (several planning periods more than that)
+    finds it at rest if it brakes when the contact comes closer; the cycles in between see the
+    contact inside the window and keep only candidates at rest by then."""
     times = np.asarray(times, dtype=float)
-    return np.where(times >= config.aware_creep_after - 1e-9, max(config.aware_creep_speed, 1e-3), 1e-3)
+    if aware:
+        speed, after = config.aware_creep_speed, config.aware_creep_after
+    else:
+        speed, after = config.unaware_creep_speed, config.unaware_creep_after
+    return np.where(times >= after - 1e-9, max(speed, 1e-3), 1e-3)
 
 
 def _people_clear(*, nid: NIDSamples, paths: np.ndarray, start: np.ndarray, moving: np.ndarray, robot: RobotModel,
@@ -291,5 +308,41 @@ def post_check_collisions(*, cands: CandidateSet, nid: NIDSamples, argmax: np.nd
                          times=nid.times, closing_only=closing_only, still=still)
 
 
-__all__ = ["static_clear", "passive_safe", "braking_branches", "closing_contacts", "post_check_collisions",
+def oncoming_exposure(*, ends: np.ndarray, positions: np.ndarray, velocities: np.ndarray, travel: np.ndarray,
+                      radius: float, band: float, window: float, min_speed: float) -> np.ndarray:
+    """(K,) people (soft count) who would walk into a robot standing at each of ``ends`` (K, 2).
+
+    Pedestrian i (``positions``, ``velocities`` (n, 2), m and m/s) counts when it walks against the
+    robot's direction of travel ``travel`` (unit (2,)), v_i . travel < -``min_speed``, and its
+    constant-velocity path p_i + v_i t comes closest to the end point e within t in (0, ``window``]
+    s: with t* = min((e - p_i) . v_i / |v_i|^2, window) > 0 and the miss distance
+    d* = |e - p_i - v_i t*|,
+
+        exposure_k = sum_i clip((radius + band - d*_ki) / band, 0, 1)
+
+    (1 for a path straight through the robot, i.e. d* < ``radius`` = the collision distance,
+    falling to 0 at ``band`` m beyond it). Passive safety accepts standing where someone walks into
+    the robot; the simulator and the person do not, and the awareness estimate cannot tell a
+    distracted walker from an aware one, so the place to wait is one the oncoming stream does not
+    sweep (docs/method.md, "Progress against a flow: diagnosis", "Waiting out of the stream")."""
+    ends = np.asarray(ends, dtype=float).reshape(-1, 2)
+    positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+    velocities = np.asarray(velocities, dtype=float).reshape(-1, 2)
+    out = np.zeros(ends.shape[0])
+    if ends.shape[0] == 0 or positions.shape[0] == 0:
+        return out
+    ok = np.isfinite(velocities).all(axis=1) & np.isfinite(positions).all(axis=1)
+    ok &= velocities @ np.asarray(travel, dtype=float).reshape(2) < -min_speed
+    if not ok.any():
+        return out
+    p, v = positions[ok], velocities[ok]
+    rel = ends[:, None, :] - p[None]  # (K, n, 2)
+    t_star = (rel * v[None]).sum(axis=-1) / (v * v).sum(axis=1)[None]
+    t_star = np.minimum(t_star, window)
+    miss = np.linalg.norm(rel - v[None] * t_star[..., None], axis=-1)
+    share = np.clip((radius + band - miss) / max(band, 1e-9), 0.0, 1.0)
+    return np.where(t_star > 0.0, share, 0.0).sum(axis=1)
+
+
+__all__ = ["static_clear", "oncoming_exposure", "passive_safe", "braking_branches", "closing_contacts", "post_check_collisions",
            "path_contacts", "creep_limits"]

@@ -68,14 +68,15 @@ def classify_log(log: Path, scenario: str, overrides: list[str]) -> pd.DataFrame
 
 
 def summarise(episodes: pd.DataFrame, cycles: pd.DataFrame) -> str:
-    lines = ["| scenario | episodes | success | collision (at fault / not) | left area | timeout | progress % | "
-             "time s | freezing | CPU s per simulated s |", "|" + " --- |" * 10]
+    lines = ["| scenario | episodes | success | collision (at fault / not) | left area | timeout | progress % "
+             "(per seed) | time s | freezing | frontal interactions | CPU s per simulated s |", "|" + " --- |" * 11]
     for scen, g in episodes.groupby("scenario", sort=False):
+        per_seed = " / ".join(f"{p:.1f}" for p in g.complete_ratio_pct)
         lines.append(f"| {scen} | {len(g)} | {int(g.success.sum())} | {int(g.collision.sum())} "
                      f"({int(g.collisions_at_fault.sum())} / {int(g.collisions_not_at_fault.sum())}) | "
-                     f"{int(g.left_area.sum())} | {int(g.timeout.sum())} | {g.complete_ratio_pct.mean():.1f} | "
-                     f"{g.execution_time_s.mean():.1f} | {int(g.freezing_count.sum())} | "
-                     f"{(g.cpu_user_s / g.execution_time_s).mean():.2f} |")
+                     f"{int(g.left_area.sum())} | {int(g.timeout.sum())} | {g.complete_ratio_pct.mean():.1f} "
+                     f"({per_seed}) | {g.execution_time_s.mean():.1f} | {int(g.freezing_count.sum())} | "
+                     f"{g.frontal_interactions.mean():.1f} | {(g.cpu_user_s / g.execution_time_s).mean():.2f} |")
     lines += ["", "| scenario | cycles | forward chosen % | every forward dropped % | excluded by no-contact % | "
               "lost on cost % | fallback % | chose a retreat % | mean advance m / 4 s |", "|" + " --- |" * 9]
     for scen, g in cycles.groupby("scenario", sort=False):
@@ -84,6 +85,18 @@ def summarise(episodes: pd.DataFrame, cycles: pd.DataFrame) -> str:
                      f"{share.get('every forward dropped', 0):.0f} | "
                      f"{share.get('excluded by no-contact preference', 0):.0f} | {share.get('lost on cost', 0):.0f} | "
                      f"{share.get('fallback', 0):.0f} | {100 * g.retreat.mean():.0f} | {g.advance.mean():+.2f} |")
+    hits = episodes[episodes.collision > 0]
+    if len(hits):
+        # Where each contact happened: the robot's last planned position and what that cycle was.
+        lines += ["", "| scenario | seed | t s | x m | y m | at fault | robot advance m / 4 s | last cycle |",
+                  "|" + " --- |" * 8]
+        for _, e in hits.iterrows():
+            c = cycles[(cycles.scenario == e.scenario) & (cycles.seed == e.seed)]
+            last = c.iloc[-1] if len(c) else None
+            lines.append(f"| {e.scenario} | {e.seed} | {e.execution_time_s:.1f} | "
+                         + (f"{last.x:.2f} | {last.y:.2f} | " if last is not None else "| | ")
+                         + f"{'yes' if e.collisions_at_fault else 'no'} | "
+                         + (f"{last.advance:+.2f} | {last.category} |" if last is not None else " | |"))
     return "\n".join(lines) + "\n"
 
 
