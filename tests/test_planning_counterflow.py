@@ -273,3 +273,24 @@ def test_creeping_toward_an_unaware_walker_only_when_it_can_be_at_rest_before_th
     np.testing.assert_allclose(safety.creep_limits(np.array([0.5, 0.9, 1.0, 3.0]),
                                                    SafetyConfig(unaware_creep_speed=0.2), aware=False),
                                [1e-3, 1e-3, 0.2, 0.2])
+
+
+def test_creep_candidates_hold_their_speed_along_the_line_and_the_wall():
+    # creep_speeds = (0.15,): a target 0.6 m ahead on the line to the goal and in the lanes at both
+    # walls; each primitive holds about 0.15 m/s for the whole horizon (the slowest otherwise: 0.36).
+    smap = _corridor()
+    cfg = CandidateConfig(creep_speeds=(0.15,))
+    # in the middle: the line and both walls' lanes; at the lower wall the line to the goal is that
+    # wall's lane, and the upper wall's lane is 1.9 m across
+    for y, lanes in ((1.5, 3), (0.6, 2)):
+        state = RobotState(t=0.0, x=20.0, y=y, theta=np.pi, v=0.15)
+        pts = cm._creep_targets(state=state, robot=UNICYCLE, goal=np.array([3.0, y]), config=cfg, static_map=smap)
+        assert len(pts) == lanes
+        np.testing.assert_allclose(pts[:, 0], 19.4, atol=1e-9)
+        c = cm.generate_candidates(state=state, robot=UNICYCLE, goal=np.array([3.0, y]), config=cfg, static_map=smap)
+        k = int(np.flatnonzero(np.linalg.norm(c.xy[:, -1] - [19.4, y], axis=1) < 0.05)[0])
+        np.testing.assert_allclose(c.v[k, 1:-1], 0.15, atol=0.02)
+        plain = cm.generate_candidates(state=state, robot=UNICYCLE, goal=np.array([3.0, y]), config=CandidateConfig(),
+                                       static_map=smap)
+        holds = (np.abs(plain.v[:, 1:-1] - 0.15) < 0.05).all(axis=1)
+        assert not holds.any()  # no such creep by default

@@ -301,6 +301,27 @@ def _wall_lanes(*, state: RobotState, robot: RobotModel, goal: np.ndarray, confi
                             clearance=robot.radius + config.wall_clearance, step=config.wall_lane_step)
 
 
+def _creep_targets(*, state: RobotState, robot: RobotModel, goal: np.ndarray, config: CandidateConfig,
+                   static_map: StaticMap | None) -> np.ndarray:
+    """Targets c T ahead along the line to the goal for each creep speed c of ``config.creep_speeds``
+    (m/s), and, with walls, the lanes at the walls at those distances: reached at the horizon's
+    end, each holds c for the whole horizon (the slowest straight or wall-lane primitive is
+    otherwise 0.3 of the reach, 0.36 m/s at v_max 1.2 m/s)."""
+    pos = np.array([state.x, state.y])
+    to_goal = np.asarray(goal, dtype=float)[:2] - pos
+    d = float(np.linalg.norm(to_goal))
+    base = np.arctan2(to_goal[1], to_goal[0]) if d > 1e-6 else state.theta
+    along = np.asarray(config.creep_speeds, dtype=float) * config.horizon
+    along = along[(along > 0.0) & (along < max(d, 1e-9))]
+    ahead = np.array([np.cos(base), np.sin(base)])
+    pts = [pos + along[:, None] * ahead]
+    if config.wall_lanes and static_map is not None and static_map.occupied.any():
+        reach = config.speed_cap(robot.max_speed) * config.horizon
+        pts.append(wall_lane_points(pos=pos, base=base, along=along, reach=reach, static_map=static_map,
+                                    clearance=robot.radius + config.wall_clearance, step=config.wall_lane_step))
+    return np.vstack(pts).reshape(-1, 2)
+
+
 def candidate_targets(*, state: RobotState, robot: RobotModel, goal: np.ndarray, config: CandidateConfig,
                       triangulation=None, static_map: StaticMap | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Target end points (P, 2), their kind codes (P,) and faces (P,), in priority order: goal,
@@ -354,6 +375,9 @@ def candidate_targets(*, state: RobotState, robot: RobotModel, goal: np.ndarray,
             lanes = pos + ahead[:, None] * along + o[fit][:, None] * across
             grid = np.vstack([grid, lanes])
         grid = np.vstack([grid, _wall_lanes(state=state, robot=robot, goal=goal, config=config, static_map=static_map)])
+        if config.creep_speeds:
+            grid = np.vstack([grid, _creep_targets(state=state, robot=robot, goal=goal, config=config,
+                                                   static_map=static_map)])
         face_of = np.full(grid.shape[0], -1, dtype=np.int64)
         if crowd_face is not None:
             face_of = triangulation.find_face(grid)

@@ -40,7 +40,9 @@ class CandidateConfig:
     line to the goal, on each side the last point of offsets stepped by ``wall_lane_step`` m
     across that keeps ``wall_clearance`` m beyond the robot radius from every wall: where people
     walking against the robot leave room), each also
-    reached by ``wall_lane_arrival`` x horizon and held (1 = no such candidates), plus the point
+    reached by ``wall_lane_arrival`` x horizon and held (1 = no such candidates), with
+    ``creep_speeds`` (m/s, empty by default) the points c x horizon ahead on the line to the goal
+    and in the lanes at the walls at that distance, a creep at c for the whole horizon, plus the point
     toward the goal and a full stop (braking where it is). ``heading_gain`` 1/s steers the primitive
     toward its target. Candidates whose end points lie within ``dedupe_distance`` m of another are
     dropped; at most ``max_candidates`` are kept (nearest-to-goal first among the extras).
@@ -65,6 +67,7 @@ class CandidateConfig:
     wall_lane_step: float = 0.1
     wall_lane_arrival: float = 0.5
     wall_lane_near: float = 0.3
+    creep_speeds: tuple[float, ...] = ()
     include_goal: bool = True
     include_stop: bool = True
     heading_gain: float = 2.5
