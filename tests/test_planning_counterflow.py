@@ -249,7 +249,7 @@ def test_creeping_toward_an_unaware_walker_only_when_it_can_be_at_rest_before_th
     # about 1.7 s. With unaware_creep_speed = 0.35 m/s and unaware_creep_after = 1 s the creep is
     # passively safe (the replanning robot brakes from 0.3 m/s in 0.15 s, long before); the same
     # walker 1.2 m ahead (contact at 0.6 s, inside the window) must be met at rest, and driving at
-    # 1.2 m/s is unsafe either way. The default (0) is at rest for the unaware, as before.
+    # 1.2 m/s is unsafe either way. unaware_creep_speed = 0 is at rest for the unaware, the former rule.
     from mipcli.planning import safety
     from mipcli.planning.config import NIDConfig, SafetyConfig
     from mipcli.planning.nid import sample_nid
@@ -276,7 +276,7 @@ def test_creeping_toward_an_unaware_walker_only_when_it_can_be_at_rest_before_th
 
 
 def test_creep_candidates_hold_their_speed_along_the_line_and_the_wall():
-    # creep_speeds = (0.15,): a target 0.6 m ahead on the line to the goal and in the lanes at both
+    # creep_speeds = (0.15,), the default: a target 0.6 m ahead on the line to the goal and in the lanes at both
     # walls; each primitive holds about 0.15 m/s for the whole horizon (the slowest otherwise: 0.36).
     smap = _corridor()
     cfg = CandidateConfig(creep_speeds=(0.15,))
@@ -290,7 +290,7 @@ def test_creep_candidates_hold_their_speed_along_the_line_and_the_wall():
         c = cm.generate_candidates(state=state, robot=UNICYCLE, goal=np.array([3.0, y]), config=cfg, static_map=smap)
         k = int(np.flatnonzero(np.linalg.norm(c.xy[:, -1] - [19.4, y], axis=1) < 0.05)[0])
         np.testing.assert_allclose(c.v[k, 1:-1], 0.15, atol=0.02)
-        plain = cm.generate_candidates(state=state, robot=UNICYCLE, goal=np.array([3.0, y]), config=CandidateConfig(),
-                                       static_map=smap)
+        plain = cm.generate_candidates(state=state, robot=UNICYCLE, goal=np.array([3.0, y]),
+                                       config=CandidateConfig(creep_speeds=()), static_map=smap)
         holds = (np.abs(plain.v[:, 1:-1] - 0.15) < 0.05).all(axis=1)
-        assert not holds.any()  # no such creep by default
+        assert not holds.any()  # no such creep without them

@@ -41,8 +41,9 @@ class CandidateConfig:
     across that keeps ``wall_clearance`` m beyond the robot radius from every wall: where people
     walking against the robot leave room), each also
     reached by ``wall_lane_arrival`` x horizon and held (1 = no such candidates), with
-    ``creep_speeds`` (m/s, empty by default) the points c x horizon ahead on the line to the goal
-    and in the lanes at the walls at that distance, a creep at c for the whole horizon, plus the point
+    ``creep_speeds`` (m/s; 0.15, docs/method.md, "Waiting out of the stream") the points c x
+    horizon ahead on the line to the goal and in the lanes at the walls at that distance, a creep
+    at c for the whole horizon (empty: none), plus the point
     toward the goal and a full stop (braking where it is). ``heading_gain`` 1/s steers the primitive
     toward its target. Candidates whose end points lie within ``dedupe_distance`` m of another are
     dropped; at most ``max_candidates`` are kept (nearest-to-goal first among the extras).
@@ -67,7 +68,7 @@ class CandidateConfig:
     wall_lane_step: float = 0.1
     wall_lane_arrival: float = 0.5
     wall_lane_near: float = 0.3
-    creep_speeds: tuple[float, ...] = ()
+    creep_speeds: tuple[float, ...] = (0.15,)
     include_goal: bool = True
     include_stop: bool = True
     heading_gain: float = 2.5
@@ -207,9 +208,10 @@ class SafetyConfig:
     a contact counts while the robot moves, faster than ``aware_creep_speed`` m/s for pedestrians
     estimated aware of it (0: at rest for everyone) when the contact is at least ``aware_creep_after``
     s ahead (sooner, at rest: they have no time to step aside), and for everyone else faster than
-    ``unaware_creep_speed`` m/s when the contact is at least ``unaware_creep_after`` s ahead (0,
-    the default: at rest; above 0, a creep the robot brakes from in a fraction of that time, so it
-    is at rest when the contact comes, :func:`mipcli.planning.safety.creep_limits`). ``static_margin`` m beyond the robot radius is the
+    ``unaware_creep_speed`` m/s (0.2) when the contact is at least ``unaware_creep_after`` s (1)
+    ahead: a creep the robot brakes from in a tenth of that time, so it is at rest when the
+    contact comes (:func:`mipcli.planning.safety.creep_limits`; 0 = at rest for the unaware, the
+    former rule). ``static_margin`` m beyond the robot radius is the
     clearance to walls over the whole horizon (pre-filter); ``post_check`` collision-checks the
     scored candidates over ``post_check_horizon`` s against the pedestrians' robot-absent paths
     (``post_check_reference = "absent"``: the PID's expected paths, with the same creep rule) or,
@@ -242,7 +244,7 @@ class SafetyConfig:
     reach_speed: float = 1.5
     aware_creep_speed: float = 0.4
     aware_creep_after: float = 0.5
-    unaware_creep_speed: float = 0.0
+    unaware_creep_speed: float = 0.2
     unaware_creep_after: float = 1.0
     static_margin: float = 0.05
     post_check: bool = True

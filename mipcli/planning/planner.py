@@ -17,7 +17,9 @@
    + retreat_factor max(|p_T - g| - |p_0 - g|, 0) (m, 0 for ideal progress; :func:`lost_progress`;
    |p - g| is the free-path length on the map where the route guide has an aim) and
    effort = mean_k (dv_k / (a_max dt))^2 + (dw_k / (w'_max dt))^2 (dimensionless; steering rate
-   for Ackermann); the kept candidate's cost times 1 - beta lambda^count.
+   for Ackermann), plus w_exposure * exposure (the oncoming people whose unreacting paths sweep the
+   end point, :func:`mipcli.planning.safety.oncoming_exposure`; w_exposure = 0 by default); the
+   kept candidate's cost times 1 - beta lambda^count.
 7. Post-check against the pedestrians' robot-absent paths (the PID's expected paths, over the
    horizon, with the passive-safety contact and creep rules); the cheapest candidate that passes wins
    (among those that touch no TID argmax trajectory nor constant-velocity mean at all, standing or

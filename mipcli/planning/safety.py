@@ -30,8 +30,8 @@
 - Creep rule (:func:`creep_limits`): toward people estimated aware, "moving" means faster than
   ``aware_creep_speed`` only for contacts at least ``aware_creep_after`` s ahead; sooner, above
   1e-3 m/s (at rest), as for everyone else. Toward the others, faster than
-  ``unaware_creep_speed`` for contacts at least ``unaware_creep_after`` s ahead (0, the default:
-  at rest always).
+  ``unaware_creep_speed`` (0.2 m/s) for contacts at least ``unaware_creep_after`` (1 s) ahead
+  (0: at rest always, the former rule).
 """
 
 from __future__ import annotations
