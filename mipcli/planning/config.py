@@ -206,7 +206,7 @@ class SafetyConfig:
     of every NID sample (``mode = "samples"``), of the constant-velocity means only (``"mean"``)
     or of every disc a pedestrian could reach at ``reach_speed`` m/s (``mode = "reachable"``);
     a contact counts while the robot moves, faster than ``aware_creep_speed`` m/s for pedestrians
-    estimated aware of it (0: at rest for everyone) when the contact is at least ``aware_creep_after``
+    estimated aware of it (0: at rest for them) when the contact is at least ``aware_creep_after``
     s ahead (sooner, at rest: they have no time to step aside), and for everyone else faster than
     ``unaware_creep_speed`` m/s (0.2) when the contact is at least ``unaware_creep_after`` s (1)
     ahead: a creep the robot brakes from in a tenth of that time, so it is at rest when the

@@ -14,7 +14,9 @@
   As passive safety asks (the robot is at rest whenever a collision happens), a contact counts
   only while the robot moves (speed > 1e-3 m/s; for pedestrians estimated aware of the robot,
   speed > ``aware_creep_speed`` for contacts ``aware_creep_after`` s or more ahead: they can step
-  round a creeping robot as round a standing one), the distance is closing (smaller than at the
+  round a creeping robot as round a standing one; for everyone else, speed >
+  ``unaware_creep_speed`` for contacts ``unaware_creep_after`` s or more ahead: the robot
+  brakes to rest from that creep long before them), the distance is closing (smaller than at the
   step before), and the first such contact (per sample) is the robot's doing: its own step heads
   toward the person, (r_t - r_{t-1}) . (p_t - r_{t-1}) > 0. A robot that has stopped, drives away
   from someone already too close, or is caught up with from behind while driving on, is not
