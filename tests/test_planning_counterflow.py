@@ -268,6 +268,7 @@ def test_creeping_toward_an_unaware_walker_only_when_it_can_be_at_rest_before_th
                                    aware=np.array([False])).tolist()
 
     assert verdict(2.5, 0.35) == [True, False]
+    assert verdict(2.5, 0.2) == [False, False]  # 0.3 m/s is faster than the allowed creep
     assert verdict(2.5, 0.0) == [False, False]
     assert verdict(1.2 + 0.74, 0.35) == [False, False]
     np.testing.assert_allclose(safety.creep_limits(np.array([0.5, 0.9, 1.0, 3.0]),
