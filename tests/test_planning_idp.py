@@ -681,3 +681,49 @@ def test_robot_reach_prefilter_matches_the_numpy_gap():
     compiled = idp.robot_costs(nid, robot, config=cfg, threshold=0.74, aware=crowd.aware)
     plain = idp.robot_costs(nid, robot, config=replace(cfg, use_numba=False), threshold=0.74, aware=crowd.aware)
     np.testing.assert_allclose(compiled, plain, rtol=1e-9, atol=1e-12)
+
+
+def test_notice_steps_follow_the_view_along_the_path():
+    # A walker at the origin heading +x (45-degree half field of view, 10 m range): a robot ahead
+    # is in view at once; one overtaking from behind at 0.6 m lateral offset is noticed only at
+    # the first step it is within 45 degrees of the heading; one that stays behind never.
+    crowd = _crowd([[0.0, 0.0]], [[1.0, 0.0]], aware=[False])
+    nid = _nid(crowd, m=4)
+    cfg = IDPConfig(unaware_notice="view")
+    ahead = np.stack([np.full(TIMES.size, 5.0), np.zeros(TIMES.size)], -1)
+    overtaking = np.stack([-2.0 + 2.0 * TIMES, np.full(TIMES.size, 0.6)], -1)
+    behind = np.stack([TIMES - 3.0, np.zeros(TIMES.size)], -1)
+    steps = idp.notice_steps(nid, np.stack([ahead, overtaking, behind]), np.array([False]), cfg)[:, 0]
+    rel_x = overtaking[:, 0] - TIMES * 1.0  # the robot's lead over the walker's constant-velocity position
+    first = int(np.argmax(np.arctan2(0.6, rel_x) <= np.deg2rad(45.0)))
+    assert steps.tolist() == [0, first, TIMES.size] and 0 < first < TIMES.size
+    assert (idp.notice_steps(nid, np.stack([behind]), np.array([True]), cfg) == 0).all()
+
+
+def test_unaware_walker_reacts_once_the_candidate_comes_into_view():
+    # A walker heading +x, unaware of a robot 50 degrees to its right that then crosses ahead of
+    # it (closest 1 m at 2 s): with the view test the walker notices it after 0.3-0.4 s and
+    # reacts as an aware walker would; without it only the short unaware range applies. A robot
+    # that stays behind gives the same term both ways.
+    crowd = _crowd([[0.0, 0.0]], [[1.0, 0.0]], aware=[False])
+    nid = _nid(crowd, m=32)
+    crossing = np.stack([1.0 + 1.0 * TIMES, -1.2 + 0.6 * TIMES], -1)[None]
+    behind = np.stack([TIMES - 2.5, np.full(TIMES.size, 0.3)], -1)[None]
+    w = {}
+    for notice in ("none", "view"):
+        cfg = IDPConfig(unaware_notice=notice)
+        model = idp.build_peer_model(nid=nid, config=cfg)
+        for name, path, aware in (("crossing", crossing, crowd.aware), ("behind", behind, crowd.aware),
+                                  ("crossing, aware", crossing, np.array([True]))):
+            costs = _costs(nid, path, aware, cfg)
+            w[notice, name] = idp.idp_values(idp.wasserstein(model, idp.solve_tid(model, robot=costs), only_max=False)[0])[0]
+            if name == "behind":
+                np.testing.assert_array_equal(costs, _costs(nid, path, aware, IDPConfig()))
+    assert 2 <= idp.notice_steps(nid, crossing, crowd.aware, IDPConfig(unaware_notice="view"))[0, 0] <= 4
+    assert w["view", "crossing"] > w["none", "crossing"] + 0.08, w
+    assert abs(w["view", "crossing"] - w["none", "crossing, aware"]) < 0.03, w
+    assert w["view", "behind"] == w["none", "behind"]
+    # The compiled and the numpy terms agree.
+    cfg = IDPConfig(unaware_notice="view")
+    np.testing.assert_allclose(_costs(nid, crossing, crowd.aware, cfg),
+                               _costs(nid, crossing, crowd.aware, replace(cfg, use_numba=False)), rtol=1e-9)

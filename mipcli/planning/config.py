@@ -111,8 +111,11 @@ class IDPConfig:
     c_robot * max_t gamma^t exp(-(|tau(t) - r(t)| - th_robot) / sigma) with sigma = ``robot_sigma``
     m for aware pedestrians and ``unaware_range`` * ``robot_sigma`` for unaware ones, dropped
     where below ``robot_floor``; or ``"indicator"``, the paper's c_robot 1[min_t |tau - r| <
-    th_robot] for aware pedestrians only. th_robot is the robot model's collision distance plus
-    ``robot_margin`` m. c_robot and robot_sigma are fitted on the simulator's reactions
+    th_robot] for aware pedestrians only. ``unaware_notice``: ``"none"`` keeps a pedestrian's
+    awareness of now over the whole horizon; ``"view"`` lets an unaware one take the aware range
+    from the step at which the candidate brings the robot into their view (``awareness_range``,
+    ``awareness_half_fov_deg`` of their walking direction on the constant-velocity path) on.
+    th_robot is the robot model's collision distance plus ``robot_margin`` m. c_robot and robot_sigma are fitted on the simulator's reactions
     (docs/method.md, "Individual Disturbance"). IBR: each round re-derives every pedestrian's
     weights from its NID prior as the best response to the others' current weights, with
     ``damping`` (1 = none); a group stops when the largest total-variation change of a member's
@@ -146,6 +149,7 @@ class IDPConfig:
     c_robot: float = 30.0
     robot_sigma: float = 0.1
     unaware_range: float = 0.05
+    unaware_notice: Literal["none", "view"] = "none"
     robot_floor: float = 0.01
     robot_margin: float = 0.0
     d_cut: float = 3.0

@@ -163,6 +163,16 @@ if _numba is not None:
                     top = max(top, v)
                 row_max[p, y] = top
 
+    @_numba.njit(cache=True, fastmath=True, inline="always")
+    def _closest2(sx, sy, rx, ry, i, k, y):  # pragma: no cover - compiled
+        # min_t |tau_iy(t) - r_k(t)|^2
+        low = 1e300
+        for t in range(sx.shape[2]):
+            dx = sx[i, y, t] - rx[k, t]
+            dy = sy[i, y, t] - ry[k, t]
+            low = min(low, dx * dx + dy * dy)
+        return low
+
     @_numba.njit(cache=True, fastmath=True)
     def _hits_kernel_numba(sx, sy, rx, ry, kk, ii, threshold):  # pragma: no cover - compiled
         m = sx.shape[1]
@@ -173,41 +183,41 @@ if _numba is not None:
             k = kk[p]
             i = ii[p]
             for y in range(m):
-                low = 1e300
-                for t in range(T):
-                    dx = sx[i, y, t] - rx[k, t]
-                    dy = sy[i, y, t] - ry[k, t]
-                    low = min(low, dx * dx + dy * dy)
+                low = _closest2(sx, sy, rx, ry, i, k, y)
                 out[p, y] = low < th2
         return out
 
     @_numba.njit(cache=True, fastmath=True)
-    def _robot_cost_kernel(sx, sy, rx, ry, kk, ii, log_discount, inv_sigma, threshold, reach, scale
-                           ):  # pragma: no cover - compiled
-        # scale * exp(max_t [log_discount_t - (d_t - threshold) inv_sigma_i]), 0 beyond reach_i.
+    def _robot_cost_kernel(sx, sy, rx, ry, kk, ii, log_discount, inv_before, inv_after, notice, threshold, reach,
+                           scale):  # pragma: no cover - compiled
+        # scale * exp(max_t [log_discount_t - (d_t - threshold) b_t]), b_t = inv_before[i] before the
+        # pair's notice step and inv_after[i] from it on (notice 0: inv_after throughout); 0 beyond
+        # the pair's reach. Written as max_t [... - b_t d_t + (b_t - b_after) threshold] + b_after
+        # threshold, so a constant b adds its threshold once, outside the maximum.
         m = sx.shape[1]
         T = sx.shape[2]
         out = np.zeros((kk.size, m))
         for p in range(kk.size):
             k = kk[p]
             i = ii[p]
-            b = inv_sigma[i]
-            r2 = reach[i] * reach[i]
+            s = notice[p]
+            b1 = inv_after[i]
+            r2 = reach[p] * reach[p]
             for y in range(m):
                 # The square roots only for the samples that come within reach (most do not).
-                low = 1e300
-                for t in range(T):
-                    dx = sx[i, y, t] - rx[k, t]
-                    dy = sy[i, y, t] - ry[k, t]
-                    low = min(low, dx * dx + dy * dy)
+                low = _closest2(sx, sy, rx, ry, i, k, y)
                 if low > r2:
                     continue
                 best = -1e300
                 for t in range(T):
                     dx = sx[i, y, t] - rx[k, t]
                     dy = sy[i, y, t] - ry[k, t]
-                    best = max(best, log_discount[t] - b * np.sqrt(dx * dx + dy * dy))
-                out[p, y] = scale * np.exp(min(best + b * threshold, MAX_EXPONENT))
+                    if t < s:
+                        b = inv_before[i]
+                        best = max(best, log_discount[t] - b * np.sqrt(dx * dx + dy * dy) + (b - b1) * threshold)
+                    else:
+                        best = max(best, log_discount[t] - b1 * np.sqrt(dx * dx + dy * dy))
+                out[p, y] = scale * np.exp(min(best + b1 * threshold, MAX_EXPONENT))
         return out
 
     # Reassociation (vectorised dot products) without the no-NaN / no-inf assumptions: the
@@ -735,6 +745,33 @@ def robot_reach(config: IDPConfig, threshold: float, aware: np.ndarray) -> tuple
     return sigma, reach
 
 
+def notice_steps(nid: NIDSamples, robot_xy: np.ndarray, aware: np.ndarray, config: IDPConfig,
+                 min_speed: float = 0.2) -> np.ndarray:
+    """(K, n) int: the first step k at which pedestrian i, on its constant-velocity path
+    ``nid.mean``, would notice the robot of trajectory ``robot_xy`` (K, T, 2): the robot within
+    ``awareness_range`` m and within ``awareness_half_fov_deg`` of i's walking direction (the
+    body-heading test of :func:`mipcli.awareness.body_heading_aware`, applied to the predicted
+    future; someone slower than ``min_speed`` m/s notices it within range). 0 for the pedestrians
+    already ``aware``, T (never) when it stays out of view over the horizon."""
+    robot_xy = np.asarray(robot_xy, dtype=float)
+    K, T = robot_xy.shape[0], nid.times.size
+    aware = np.asarray(aware, dtype=bool).reshape(nid.n)
+    out = np.where(aware[None, :], 0, T).astype(np.int64) * np.ones((K, 1), dtype=np.int64)
+    todo = np.flatnonzero(~aware)
+    if K == 0 or todo.size == 0:
+        return out
+    v = np.asarray(nid.velocities, dtype=float).reshape(nid.n, 2)[todo]
+    speed = np.linalg.norm(v, axis=1)
+    fwd = v / np.where(speed > 0, speed, 1.0)[:, None]
+    rel = robot_xy[:, None, :, :] - nid.mean[todo][None]  # (K, u, T, 2)
+    dist = np.linalg.norm(rel, axis=3)
+    cos = np.einsum("kutj,uj->kut", rel, fwd) / np.where(dist > 0, dist, 1.0)
+    in_view = (cos >= np.cos(np.deg2rad(config.awareness_half_fov_deg))) | (speed < min_speed)[None, :, None]
+    seen = (dist <= config.awareness_range) & in_view
+    out[:, todo] = np.where(seen.any(axis=2), np.argmax(seen, axis=2), T)
+    return out
+
+
 def robot_costs(nid: NIDSamples, robot_xy: np.ndarray, *, config: IDPConfig, threshold: float,
                 aware: np.ndarray) -> np.ndarray:
     """(K, n, m) robot term u_r of every sample for robot trajectories ``robot_xy`` (K, T, 2) on
@@ -745,6 +782,10 @@ def robot_costs(nid: NIDSamples, robot_xy: np.ndarray, *, config: IDPConfig, thr
       aware or the (shorter) unaware range, 0 where min_k |tau_iy - r| exceeds the reach of
       :func:`robot_reach`;
     - ``"indicator"`` (the paper's): c_robot 1[min_k |tau_iy - r| < th_robot], aware pedestrians only.
+
+    With ``config.unaware_notice = "view"`` the graded term's range is per candidate and step: an
+    unaware pedestrian takes the aware range from the step it would notice the robot on that
+    candidate (:func:`notice_steps`) on, the unaware range before it.
     """
     robot_xy = np.asarray(robot_xy, dtype=float)
     K, n, m = robot_xy.shape[0], nid.n, nid.m
@@ -757,16 +798,19 @@ def robot_costs(nid: NIDSamples, robot_xy: np.ndarray, *, config: IDPConfig, thr
     out = np.zeros((K, n, m))
     if K == 0 or n == 0:
         return out
-    sigma, reach = robot_reach(config, threshold, aware)
     log_discount = np.arange(nid.times.size) * np.log(config.gamma)
+    if config.unaware_notice == "view" and not np.all(aware):
+        return _robot_costs_notice(nid, robot_xy, config, threshold, aware, log_discount, out)
+    sigma, reach = robot_reach(config, threshold, aware)
     if config.use_numba and _numba is not None:
         sx, sy = nid.split_xy()
         rx, ry = np.ascontiguousarray(robot_xy[..., 0]), np.ascontiguousarray(robot_xy[..., 1])
         kk, ii = np.nonzero(_within_reach_kernel(rx, ry, np.ascontiguousarray(nid.mean[..., 0]),
                                                  np.ascontiguousarray(nid.mean[..., 1]),
                                                  np.ascontiguousarray(nid.spread, dtype=float), reach))
-        out[kk, ii] = _robot_cost_kernel(sx, sy, rx, ry, kk, ii, log_discount, 1.0 / sigma, float(threshold),
-                                         reach, float(config.c_robot))
+        inv = 1.0 / sigma
+        out[kk, ii] = _robot_cost_kernel(sx, sy, rx, ry, kk, ii, log_discount, inv, inv, np.zeros(kk.size, np.int64),
+                                         float(threshold), np.ascontiguousarray(reach[ii]), float(config.c_robot))
         return out
     gap = distance(robot_xy[:, None], nid.mean[None]) - nid.spread[None]
     kk, ii = np.nonzero(gap.min(axis=2) <= reach[None])
@@ -777,6 +821,38 @@ def robot_costs(nid: NIDSamples, robot_xy: np.ndarray, *, config: IDPConfig, thr
         val = config.c_robot * np.exp(np.minimum((log_discount[None, None] - inv * (d - threshold)).max(axis=2),
                                                  MAX_EXPONENT))
         out[k, i] = np.where(d.min(axis=2) <= reach[i][:, None], val, 0.0)
+    return out
+
+
+def _robot_costs_notice(nid: NIDSamples, robot_xy: np.ndarray, config: IDPConfig, threshold: float,
+                        aware: np.ndarray, log_discount: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """The graded robot term with the range switched from the unaware to the aware one at each
+    (candidate, pedestrian)'s notice step (:func:`robot_costs`, ``unaware_notice = "view"``)."""
+    T = nid.times.size
+    notice = notice_steps(nid, robot_xy, aware, config)  # (K, n)
+    sig_after, reach_after = robot_reach(config, threshold, np.ones(nid.n, dtype=bool))
+    sig_before, reach_before = robot_reach(config, threshold, aware)
+    reach_kn = np.where(notice < T, reach_after[None, :], reach_before[None, :])  # (K, n)
+    gap = distance(robot_xy[:, None], nid.mean[None]) - nid.spread[None]
+    kk, ii = np.nonzero(gap.min(axis=2) <= reach_kn)
+    if kk.size == 0:
+        return out
+    if config.use_numba and _numba is not None:
+        sx, sy = nid.split_xy()
+        rx, ry = np.ascontiguousarray(robot_xy[..., 0]), np.ascontiguousarray(robot_xy[..., 1])
+        out[kk, ii] = _robot_cost_kernel(sx, sy, rx, ry, kk, ii, log_discount, 1.0 / sig_before,
+                                         1.0 / sig_after, np.ascontiguousarray(notice[kk, ii]), float(threshold),
+                                         np.ascontiguousarray(reach_kn[kk, ii]), float(config.c_robot))
+        return out
+    steps = np.arange(T)
+    for s in range(0, kk.size, 256):
+        k, i = kk[s:s + 256], ii[s:s + 256]
+        d = distance(nid.samples[i], robot_xy[k][:, None])  # (P, m, T)
+        inv = np.where(steps[None, :] < notice[k, i][:, None], (1.0 / sig_before[i])[:, None],
+                       (1.0 / sig_after[i])[:, None])[:, None, :]  # (P, 1, T)
+        val = config.c_robot * np.exp(np.minimum((log_discount[None, None] - inv * (d - threshold)).max(axis=2),
+                                                 MAX_EXPONENT))
+        out[k, i] = np.where(d.min(axis=2) <= reach_kn[k, i][:, None], val, 0.0)
     return out
 
 
@@ -1451,6 +1527,7 @@ __all__ = [
     "ActiveSolution",
     "effective_sample_size",
     "robot_costs",
+    "notice_steps",
     "robot_reach",
     "wasserstein",
     "idp_values",

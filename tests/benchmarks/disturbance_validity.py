@@ -20,6 +20,16 @@ the robot path. Aggregates per candidate: worst pedestrian (max) and total (sum)
 Output: the per-pedestrian and per-candidate tables (CSV), a summary table with 95 % bootstrap
 intervals clustered by episode (and by instant for within-instant figures), and a plot.
 
+``--set planner.idp.KEY=VALUE`` changes the planner that drives *and* predicts (so the episodes
+change too). ``--variant "NAME planner.idp.KEY=VALUE ..."`` (repeatable) adds the exact-W1
+predictor of another planner configuration as the column ``w_exact@NAME``, computed on the same
+instants and candidates as the default's while the default planner drives: a paired comparison of
+model variants at the cost of one more IDP evaluation per instant. The per-pedestrian table also
+carries diagnostics that no predictor sees: the simulator's true awareness at the instant
+(``sim_aware0``) and at any step of the horizon (``sim_aware_any``), whether the person is
+``distracted``, and the closest actual centre distance to the robot over the horizon
+(``robot_dmin``, m).
+
     python tests/benchmarks/disturbance_validity.py --episodes 10 --out validity/
     python tests/benchmarks/disturbance_validity.py --episodes 2 --duration 20 --out /tmp/v   # quick
 """
@@ -31,11 +41,13 @@ import os
 import platform
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from mipcli.config import load_config, section
 from mipcli.metrics.validity import (
     auc,
     cluster_bootstrap,
@@ -46,6 +58,7 @@ from mipcli.metrics.validity import (
     within_instant,
 )
 from mipcli.planning.candidates import time_grid
+from mipcli.planning.config import planner_config
 from mipcli.planning.planner import individual_disturbances
 from mipcli.policies import make_policy
 from mipcli.robot import UNICYCLE
@@ -60,6 +73,21 @@ PREDICTORS = ("w_argmax", "w_exact", "w_mean", "inv_distance", "inv_ttc")
 FORMS = ("argmax", "exact", "mean")
 
 
+def planner_table(overrides: list[str]) -> dict:
+    """The ``[planner]`` table of ``--set planner.KEY=VALUE`` overrides (checked by building it)."""
+    table = section(load_config(None, overrides), "planner")
+    planner_config(table)
+    return table
+
+
+def parse_variant(text: str) -> tuple[str, list[str]]:
+    """'NAME planner.idp.k=v ...' -> (NAME, overrides)."""
+    name, *overrides = text.split()
+    if not overrides or any(not o.startswith("planner.") for o in overrides):
+        raise SystemExit(f"--variant {text!r}: expected 'NAME planner.KEY=VALUE ...'")
+    return name, overrides
+
+
 def _pick_candidates(K: int, chosen: int, cap: int) -> list[int]:
     """The chosen candidate and up to cap - 1 others, evenly spread over the set (deterministic)."""
     others = [k for k in range(K) if k != chosen]
@@ -71,8 +99,10 @@ def _pick_candidates(K: int, chosen: int, cap: int) -> list[int]:
 class Collector:
     """Forks and rolls out the crowd at every ``every`` s of a running episode."""
 
-    def __init__(self, *, policy, every: float, dt: float, episode: str, scenario: str, cap: int):
+    def __init__(self, *, policy, every: float, dt: float, episode: str, scenario: str, cap: int,
+                 variants: dict | None = None):
         self.policy = policy
+        self.variants = variants or {}  # name -> PlannerConfig (seeded like the driving planner)
         self.every = every
         self.dt = dt
         self.episode = episode
@@ -95,6 +125,10 @@ class Collector:
         picked = _pick_candidates(decision.candidate_xy.shape[0], int(decision.chosen), self.cap)
         paths = np.asarray(decision.candidate_xy)[picked]
         ids, forms = individual_disturbances(obs, paths, cfg, modes=FORMS)
+        for name, vcfg in self.variants.items():
+            vids, vforms = individual_disturbances(obs, paths, vcfg, modes=("exact",))
+            assert np.array_equal(vids, ids)
+            forms[f"exact@{name}"] = vforms["exact"]
         observed = {int(i): k for k, i in enumerate(np.asarray(obs.crowd.ids))}
         people = [int(i) for i in ids if int(i) in fork_col]
         if not people:
@@ -110,7 +144,7 @@ class Collector:
             rolled = roll_fork(crowd, steps=steps, robot_radius=obs.robot_model.radius, robot_xy=robot_xy, robot_velocity=robot_v)
             truth = fork_disturbance(rolled.xy, absent.xy)[[fork_col[i] for i in people]]
             ok = np.isfinite(truth)
-            values = {f"w_{m}": forms[m][row, cols] for m in FORMS}
+            values = {f"w_{m}": forms[m][row, cols] for m in forms}
             values["inv_distance"] = inverse_min_distance(ped_xy, ped_v, paths[row][1:], rel)
             values["inv_ttc"] = inverse_time_to_collision(ped_xy, ped_v, paths[row][1:], rel, collision)
             record = {"episode": self.episode, "scenario": self.scenario, "instant": instant, "t": obs.time,
@@ -127,6 +161,16 @@ class Collector:
         })
 
 
+def _flag_of(ids: np.ndarray, frame_ids: np.ndarray, flags: np.ndarray) -> np.ndarray:
+    """(n,) bool ``flags`` of ``ids`` in a frame whose rows are ``frame_ids`` (sorted); False if absent."""
+    out = np.zeros(np.asarray(ids).size, dtype=bool)
+    if len(frame_ids):
+        rows = np.clip(np.searchsorted(frame_ids, ids), 0, len(frame_ids) - 1)
+        here = frame_ids[rows] == ids
+        out[here] = np.asarray(flags, bool)[rows[here]]
+    return out
+
+
 def _driven_rows(collector: Collector, ep, collision: float) -> list[dict]:
     """Per pedestrian-instant truth of the path actually driven (closed loop) and predictors."""
     rows = []
@@ -141,23 +185,34 @@ def _driven_rows(collector: Collector, ep, collision: float) -> list[dict]:
             continue  # the episode ended inside the horizon: no full-length truth
         absent = item["absent"]
         actual = np.stack([positions_of(absent.ids, f.ids, f.positions) for f in frames[k0:k1 + 1]])
-        truth = fork_disturbance(actual, absent.xy)[[item["fork_col"][i] for i in item["people"]]]
+        cols_fork = [item["fork_col"][i] for i in item["people"]]
+        truth = fork_disturbance(actual, absent.xy)[cols_fork]
+        # Diagnostics (not predictors): the simulator's own awareness and the actual closest approach.
+        aware_t = np.stack([_flag_of(absent.ids, f.ids, f.aware) for f in frames[k0:k1 + 1]])[:, cols_fork]
+        distracted = _flag_of(absent.ids, frames[k0].ids, frames[k0].distracted)[cols_fork]
+        gaps = np.linalg.norm(actual[:, cols_fork] - robot[k0:k1 + 1, None, :], axis=2)
+        robot_dmin = np.where(np.isfinite(gaps), gaps, np.inf).min(axis=0)
         grid = item["grid"]
         path = np.stack([np.interp(item["t0"] + grid, times[: len(robot)], robot[:, j]) for j in (0, 1)], axis=1)
         _, forms = individual_disturbances(item["obs"], path[None], cfg, modes=FORMS)
+        for name, vcfg in collector.variants.items():
+            forms[f"exact@{name}"] = individual_disturbances(item["obs"], path[None], vcfg, modes=("exact",))[1]["exact"]
         rel = grid[1:]
-        values = {f"w_{m}": forms[m][0, item["cols"]] for m in FORMS}
+        values = {f"w_{m}": forms[m][0, item["cols"]] for m in forms}
         values["inv_distance"] = inverse_min_distance(item["ped_xy"], item["ped_v"], path[1:], rel)
         values["inv_ttc"] = inverse_time_to_collision(item["ped_xy"], item["ped_v"], path[1:], rel, collision)
         for j, pid in enumerate(item["people"]):
             rows.append({"episode": collector.episode, "scenario": collector.scenario, "instant": item["instant"],
                          "pedestrian": pid, "aware": bool(item["aware"][j]), "truth": truth[j],
+                         "sim_aware0": bool(aware_t[0, j]), "sim_aware_any": bool(aware_t[:, j].any()),
+                         "distracted": bool(distracted[j]), "robot_dmin": float(robot_dmin[j]),
                          **{name: float(v[j]) for name, v in values.items()}})
     return rows
 
 
 def run(scenarios, episodes: int, *, duration: float | None, every: float, seed0: int, cap: int,
-        out: Path | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+        out: Path | None = None, planner: dict | None = None,
+        variants: dict[str, dict] | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Every episode's rows; with ``out``, the tables so far are rewritten after each episode, so
     an interrupted run keeps what it measured."""
     peds, cands = [], []
@@ -166,8 +221,11 @@ def run(scenarios, episodes: int, *, duration: float | None, every: float, seed0
         sc = load_scenario(name)
         for e in range(episodes):
             seed = seed0 + e
-            policy = make_policy("mip", {})
-            collector = Collector(policy=policy, every=every, dt=params.dt, episode=f"{name}#{seed}", scenario=name, cap=cap)
+            policy = make_policy("mip", {"planner": dict(planner or {})})
+            # A variant is seeded like the driving planner (MIPPolicy.reset), so its NID samples are the same.
+            vcfgs = {v: replace(planner_config(table), seed=seed) for v, table in (variants or {}).items()}
+            collector = Collector(policy=policy, every=every, dt=params.dt, episode=f"{name}#{seed}", scenario=name, cap=cap,
+                                  variants=vcfgs)
             started = time.process_time()
             ep = run_episode(sc, policy=policy, seed=seed, duration=duration, robot=UNICYCLE, params=params,
                              on_control=collector)
@@ -182,9 +240,18 @@ def run(scenarios, episodes: int, *, duration: float | None, every: float, seed0
     return pd.DataFrame(peds), pd.DataFrame(cands)
 
 
+def predictors_of(peds: pd.DataFrame, cands: pd.DataFrame) -> tuple[str, ...]:
+    """The standard predictors and the ``w_exact@NAME`` variant columns of the tables."""
+    names = {c for c in peds.columns if c.startswith("w_exact@")}
+    names |= {c[:-4] for c in cands.columns if c.startswith("w_exact@") and c.endswith("_max")}
+    return PREDICTORS + tuple(sorted(names))
+
+
 def summarise(peds: pd.DataFrame, cands: pd.DataFrame, *, boot: int) -> pd.DataFrame:
     """One row per (unit, figure, predictor): estimate and 95 % interval (episode clusters)."""
     rows = []
+    predictors = predictors_of(peds, cands)
+    compared = tuple(p for p in predictors if p.startswith("w_"))
 
     def add(unit, figure, predictor, frame, statistic):
         est, lo, hi = cluster_bootstrap(frame, statistic, cluster="episode", n=boot)
@@ -193,19 +260,19 @@ def summarise(peds: pd.DataFrame, cands: pd.DataFrame, *, boot: int) -> pd.DataF
                      "low_by_instant": lo_i, "high_by_instant": hi_i, "n": len(frame)})
 
     if not peds.empty:
-        for p in PREDICTORS:
+        for p in predictors:
             add("pedestrian-instant", "spearman rho", p, peds, lambda f, p=p: spearman(f[p], f["truth"]))
             add("pedestrian-instant", f"AUC (truth > {DISTURBED_M} m)", p, peds,
                 lambda f, p=p: auc(f[p], f["truth"] > DISTURBED_M))
-        for p in PREDICTORS[:3]:
+        for p in compared:
             add("pedestrian-instant", "rho minus the distance predictor's", p, peds,
                 lambda f, p=p: spearman(f[p], f["truth"]) - spearman(f["inv_distance"], f["truth"]))
         rows.append({"unit": "pedestrian-instant", "figure": f"share truly disturbed (> {DISTURBED_M} m)", "predictor": "",
                      "estimate": float((peds["truth"] > DISTURBED_M).mean()), "low": np.nan, "high": np.nan, "n": len(peds)})
     if not cands.empty:
         for agg in ("max", "sum"):
-            table = within_instant(cands, truth=f"truth_{agg}", predictors=[f"{p}_{agg}" for p in PREDICTORS])
-            for p in PREDICTORS:
+            table = within_instant(cands, truth=f"truth_{agg}", predictors=[f"{p}_{agg}" for p in predictors])
+            for p in predictors:
                 part = table[table["predictor"] == f"{p}_{agg}"].dropna(subset=["rho"])
                 for figure, column in (("within-instant rho", "rho"), ("picks the least disturbing", "best"),
                                        ("regret (m)", "regret_m")):
@@ -215,7 +282,7 @@ def summarise(peds: pd.DataFrame, cands: pd.DataFrame, *, boot: int) -> pd.DataF
             wide.columns = [f"{a}|{b}" for a, b in wide.columns]
             wide = wide.reset_index()
             base = f"inv_distance_{agg}"
-            for p in PREDICTORS[:3]:
+            for p in compared:
                 name = f"{p}_{agg}"
                 pair = wide.dropna(subset=[f"rho|{name}", f"rho|{base}"])
                 add(f"candidate ({agg})", "rho minus the distance predictor's", p, pair,
@@ -271,7 +338,19 @@ def main() -> None:
     ap.add_argument("--candidates", type=int, default=12, help="candidates rolled out per instant (the chosen + evenly spread others)")
     ap.add_argument("--out", type=Path, default=Path("validity"))
     ap.add_argument("--summarise", action="store_true", help="only summarise the tables already in --out")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="planner.KEY=VALUE",
+                    help="planner override for the planner that drives and predicts (repeatable)")
+    ap.add_argument("--variant", action="append", default=[], metavar="'NAME planner.KEY=VALUE ...'",
+                    help="an extra exact-W1 predictor column w_exact@NAME from this planner configuration, "
+                         "the default planner driving (repeatable)")
     args = ap.parse_args()
+    if any(not o.startswith("planner.") for o in args.overrides):
+        raise SystemExit("--set takes planner.KEY=VALUE overrides only")
+    planner = planner_table(args.overrides)
+    variants = {}
+    for text in args.variant:
+        name, overrides = parse_variant(text)
+        variants[name] = planner_table(args.overrides + overrides)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.time()
@@ -279,12 +358,13 @@ def main() -> None:
         peds, cands = pd.read_csv(args.out / "per_pedestrian.csv"), pd.read_csv(args.out / "per_candidate.csv")
     else:
         peds, cands = run(args.scenarios.split(","), args.episodes, duration=args.duration, every=args.every, seed0=args.seed,
-                      cap=args.candidates, out=args.out)
+                      cap=args.candidates, out=args.out, planner=planner, variants=variants)
     peds.to_csv(args.out / "per_pedestrian.csv", index=False)
     cands.to_csv(args.out / "per_candidate.csv", index=False)
     summary = summarise(peds, cands, boot=args.boot)
     summary.to_csv(args.out / "summary.csv", index=False)
     plot(peds, summary, args.out / "validity.png")
+    print(f"# --set {' '.join(args.overrides) or '(defaults)'}; variants: {'; '.join(args.variant) or 'none'}")
     print(f"# {platform.processor() or platform.machine()}, {os.cpu_count()} cores; {time.time() - started:.0f} s wall;"
           f" {len(peds)} pedestrian-instants, {cands['instant'].nunique() if not cands.empty else 0} instants,"
           f" {len(cands)} candidate rollouts")
