@@ -727,3 +727,31 @@ def test_unaware_walker_reacts_once_the_candidate_comes_into_view():
     cfg = IDPConfig(unaware_notice="view")
     np.testing.assert_allclose(_costs(nid, crossing, crowd.aware, cfg),
                                _costs(nid, crossing, crowd.aware, replace(cfg, use_numba=False)), rtol=1e-9)
+
+
+def test_awareness_memory_keeps_recent_awareness_for_its_span():
+    mem = idp.AwarenessMemory()
+    ids = np.array([3, 7])
+    assert mem.update(ids, [True, False], 0.0, 2.0).tolist() == [True, False]
+    assert mem.update(ids, [False, False], 1.0, 2.0).tolist() == [True, False]  # seen 1 s ago
+    assert mem.update(ids, [False, False], 2.0, 2.0).tolist() == [True, False]  # 2 s ago: still
+    assert mem.update(ids, [False, True], 2.5, 2.0).tolist() == [False, True]  # 2.5 s ago: forgotten
+    assert mem.update(np.array([7, 9]), [False, False], 3.0, 2.0).tolist() == [True, False]  # by id, not row
+    assert mem.update(np.array([7, 9]), [False, False], 3.0, 0.0).tolist() == [False, False]  # 0: now only
+
+
+def test_remembered_awareness_reaches_the_robot_term():
+    # A walker who saw the robot a moment ago (judged unaware now) reacts to a robot passing 1.1 m
+    # away as an aware one does once remembered, and as an unaware one without the memory.
+    crowd = _crowd([[0.0, 0.0]], [[1.3, 0.0]], aware=[False])
+    nid = _nid(crowd, m=32)
+    cfg = IDPConfig(awareness_memory=2.0)
+    model = idp.build_peer_model(nid=nid, config=cfg)
+    mem = idp.AwarenessMemory()
+    mem.update(crowd.ids, [True], 0.0, cfg.awareness_memory)
+    flags = mem.update(crowd.ids, [False], 0.5, cfg.awareness_memory)
+    w = {}
+    for name, aware in (("remembered", flags), ("now", np.array([False])), ("aware", np.array([True]))):
+        tid = idp.solve_tid(model, robot=_costs(nid, _passing_robot(1.1), aware, cfg))
+        w[name] = idp.idp_values(idp.wasserstein(model, tid, only_max=False)[0])[0]
+    assert w["remembered"] == w["aware"] and w["aware"] > w["now"] + 0.05, w

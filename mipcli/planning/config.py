@@ -115,6 +115,9 @@ class IDPConfig:
     awareness of now over the whole horizon; ``"view"`` lets an unaware one take the aware range
     from the step at which the candidate brings the robot into their view (``awareness_range``,
     ``awareness_half_fov_deg`` of their walking direction on the constant-velocity path) on.
+    ``awareness_memory`` s: someone judged aware at a plan cycle that recent still counts as aware
+    in the robot term (a planner's memory over its cycles; 0: the awareness of now; the safety
+    checks always use the awareness of now).
     th_robot is the robot model's collision distance plus ``robot_margin`` m. c_robot and robot_sigma are fitted on the simulator's reactions
     (docs/method.md, "Individual Disturbance"). IBR: each round re-derives every pedestrian's
     weights from its NID prior as the best response to the others' current weights, with
@@ -150,6 +153,7 @@ class IDPConfig:
     robot_sigma: float = 0.1
     unaware_range: float = 0.05
     unaware_notice: Literal["none", "view"] = "none"
+    awareness_memory: float = 0.0
     robot_floor: float = 0.01
     robot_margin: float = 0.0
     d_cut: float = 3.0
@@ -173,6 +177,8 @@ class IDPConfig:
     def __post_init__(self) -> None:
         if not 0.0 < self.damping <= 1.0:
             raise ValueError(f"damping must be in (0, 1], got {self.damping}")
+        if self.awareness_memory < 0.0:
+            raise ValueError(f"awareness_memory must be >= 0, got {self.awareness_memory}")
         for name in ("robot_sigma", "unaware_range", "robot_floor"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")

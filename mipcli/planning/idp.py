@@ -772,6 +772,27 @@ def notice_steps(nid: NIDSamples, robot_xy: np.ndarray, aware: np.ndarray, confi
     return out
 
 
+class AwarenessMemory:
+    """Who was judged aware of the robot recently: ``update`` records, per pedestrian id, the last
+    time it was judged aware, and returns the flags of now OR-ed with "judged aware within the last
+    ``memory`` s" (``IDPConfig.awareness_memory``; 0 returns the flags of now). People who have
+    just seen the robot keep the course they adapted while passing it, after it has left their
+    view (the regulation phase of Olivier et al. 2012, docs/method.md)."""
+
+    def __init__(self) -> None:
+        self.last: dict[int, float] = {}
+
+    def update(self, ids: np.ndarray, aware: np.ndarray, t: float, memory: float) -> np.ndarray:
+        ids = np.asarray(ids).reshape(-1)
+        aware = np.asarray(aware, dtype=bool).reshape(ids.size)
+        for i in ids[aware]:
+            self.last[int(i)] = float(t)
+        if memory <= 0.0:
+            return aware.copy()
+        seen = np.array([self.last.get(int(i), -np.inf) for i in ids], dtype=float)
+        return aware | (t - seen <= memory + 1e-9)
+
+
 def robot_costs(nid: NIDSamples, robot_xy: np.ndarray, *, config: IDPConfig, threshold: float,
                 aware: np.ndarray) -> np.ndarray:
     """(K, n, m) robot term u_r of every sample for robot trajectories ``robot_xy`` (K, T, 2) on
@@ -1528,6 +1549,7 @@ __all__ = [
     "effective_sample_size",
     "robot_costs",
     "notice_steps",
+    "AwarenessMemory",
     "robot_reach",
     "wasserstein",
     "idp_values",

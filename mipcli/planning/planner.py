@@ -216,6 +216,7 @@ class Planner:
         self._blas = None
         self._flow = None  # (time, prediction) predicted by the planner itself
         self._route = None  # (key, RouteGuide or None, map) for the current static map and goal
+        self._aware_memory = idp_mod.AwarenessMemory()  # idp.awareness_memory over the cycles
 
     def reset(self, *, seed: int | None = None) -> None:
         from dataclasses import replace
@@ -225,6 +226,7 @@ class Planner:
         self.consistency = ConsistencyState()
         self.cycle = 0
         self._flow = None
+        self._aware_memory = idp_mod.AwarenessMemory()
 
     def flow_for(self, obs: Observation, crowd: Crowd, goal: np.ndarray):
         """The flow map FDP uses: the observation's, else (``fdp.predict_flow``) the planner's own
@@ -326,6 +328,7 @@ class Planner:
         lap("nid")
 
         aware = awareness_flags(crowd, pos, cfg.idp)
+        aware_idp = self._aware_memory.update(crowd.ids, aware, obs.time, cfg.idp.awareness_memory)
         if cfg.safety.passive:
             safe = np.zeros(K, dtype=bool)
             idx = np.flatnonzero(static_ok)
@@ -352,7 +355,7 @@ class Planner:
                                                  pedestrian_radius=crowd.radius)
                 lap("pid")
                 th = idp_mod.robot_threshold(cfg.idp, robot.collision_distance)
-                costs = idp_mod.robot_costs(nid, sub.xy[:, 1:], config=cfg.idp, threshold=th, aware=aware)
+                costs = idp_mod.robot_costs(nid, sub.xy[:, 1:], config=cfg.idp, threshold=th, aware=aware_idp)
                 tid = idp_mod.solve_tid(model, robot=costs)
                 lap("tid")
                 for key, value in tid.candidate_stats().items():
@@ -501,17 +504,23 @@ class Planner:
 
 
 def individual_disturbances(observation: Observation, robot_xy: np.ndarray, config: PlannerConfig | None = None,
-                            modes: tuple[str, ...] | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+                            modes: tuple[str, ...] | None = None,
+                            aware: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Per-pedestrian predicted disturbance W_i (m) of K robot paths in ``observation``.
 
     ``robot_xy`` (K, T+1, 2) m on the planner's time grid (observation.time + dt k, k = 0..T).
     The NID is seeded by ``config.seed``; PID, TID and the robot term as in the planner. Returns
     the observed pedestrians' ids (n,) and {mode: W (K, n)} for each Wasserstein form in ``modes``
     (default: the configured one): ``"argmax"``, ``"exact"`` (W1) or ``"mean"`` (the shift of the
-    TID mean path from the PID mean path, W1's lower bound).
+    TID mean path from the PID mean path, W1's lower bound). ``aware`` (one flag per row of
+    ``observation.crowd``) replaces the awareness the robot term uses (e.g. a planner's
+    :class:`mipcli.planning.idp.AwarenessMemory` flags); default: :func:`awareness_flags` of now.
     """
     cfg = config or PlannerConfig()
     crowd, _ = _finite_crowd(observation.crowd)
+    if aware is not None:
+        ok = np.isfinite(np.asarray(observation.crowd.positions, dtype=float)).all(axis=1)
+        aware = np.asarray(aware, dtype=bool).reshape(ok.size)[ok]
     modes = modes or (cfg.idp.wasserstein,)
     robot_xy = np.asarray(robot_xy, dtype=float)
     K = robot_xy.shape[0]
@@ -521,7 +530,8 @@ def individual_disturbances(observation: Observation, robot_xy: np.ndarray, conf
     nid = sample_nid(crowd=crowd, times=times[1:], config=cfg.nid, rng=np.random.default_rng([cfg.seed, 0]))
     model = idp_mod.build_peer_model(nid=nid, config=cfg.idp, static_map=observation.static_map,
                                      pedestrian_radius=crowd.radius)
-    aware = awareness_flags(crowd, observation.robot.position, cfg.idp)
+    if aware is None:
+        aware = awareness_flags(crowd, observation.robot.position, cfg.idp)
     costs = idp_mod.robot_costs(nid, robot_xy[:, 1:], config=cfg.idp, aware=aware,
                                 threshold=idp_mod.robot_threshold(cfg.idp, observation.robot_model.collision_distance))
     tid = idp_mod.solve_tid(model, robot=costs)

@@ -59,7 +59,8 @@ from mipcli.metrics.validity import (
 )
 from mipcli.planning.candidates import time_grid
 from mipcli.planning.config import planner_config
-from mipcli.planning.planner import individual_disturbances
+from mipcli.planning.idp import AwarenessMemory
+from mipcli.planning.planner import awareness_flags, individual_disturbances
 from mipcli.policies import make_policy
 from mipcli.robot import UNICYCLE
 from mipcli.sim import SimParams, load_scenario, run_episode
@@ -109,10 +110,25 @@ class Collector:
         self.scenario = scenario
         self.cap = cap
         self.next_t = 0.0
+        # The planner's awareness memory (idp.awareness_memory) replayed for every configuration:
+        # it depends only on the observations, so the same updates give the same flags.
+        self.memory = {name: AwarenessMemory() for name in (None, *self.variants)}
         self.instants: list[dict] = []
         self.candidate_rows: list[dict] = []
 
+    def _aware(self, obs) -> dict:
+        """{config name (None: the driving planner's): the robot term's awareness flags of now}."""
+        configs = {None: self.policy.planner.config, **self.variants}
+        if len(obs.crowd) == 0:
+            return {name: None for name in configs}
+        out = {}
+        for name, cfg in configs.items():
+            now = awareness_flags(obs.crowd, obs.robot.position, cfg.idp)
+            out[name] = self.memory[name].update(obs.crowd.ids, now, obs.time, cfg.idp.awareness_memory)
+        return out
+
     def __call__(self, obs, crowd, decision) -> None:
+        aware_by = self._aware(obs)
         if decision is None or obs.time + 1e-9 < self.next_t or len(obs.crowd) == 0 or decision.candidate_xy is None:
             return
         self.next_t = obs.time + self.every
@@ -124,9 +140,9 @@ class Collector:
         fork_col = {int(i): k for k, i in enumerate(absent.ids)}
         picked = _pick_candidates(decision.candidate_xy.shape[0], int(decision.chosen), self.cap)
         paths = np.asarray(decision.candidate_xy)[picked]
-        ids, forms = individual_disturbances(obs, paths, cfg, modes=FORMS)
+        ids, forms = individual_disturbances(obs, paths, cfg, modes=FORMS, aware=aware_by[None])
         for name, vcfg in self.variants.items():
-            vids, vforms = individual_disturbances(obs, paths, vcfg, modes=("exact",))
+            vids, vforms = individual_disturbances(obs, paths, vcfg, modes=("exact",), aware=aware_by[name])
             assert np.array_equal(vids, ids)
             forms[f"exact@{name}"] = vforms["exact"]
         observed = {int(i): k for k, i in enumerate(np.asarray(obs.crowd.ids))}
@@ -157,7 +173,7 @@ class Collector:
         self.instants.append({
             "instant": instant, "t0": obs.time, "steps": steps, "absent": absent, "people": people, "obs": obs,
             "fork_col": fork_col, "ped_xy": ped_xy, "ped_v": ped_v, "grid": grid, "cols": cols,
-            "aware": np.asarray(obs.crowd.aware, bool)[[observed[i] for i in people]],
+            "aware": np.asarray(obs.crowd.aware, bool)[[observed[i] for i in people]], "aware_by": aware_by,
         })
 
 
@@ -194,9 +210,11 @@ def _driven_rows(collector: Collector, ep, collision: float) -> list[dict]:
         robot_dmin = np.where(np.isfinite(gaps), gaps, np.inf).min(axis=0)
         grid = item["grid"]
         path = np.stack([np.interp(item["t0"] + grid, times[: len(robot)], robot[:, j]) for j in (0, 1)], axis=1)
-        _, forms = individual_disturbances(item["obs"], path[None], cfg, modes=FORMS)
+        aware_by = item["aware_by"]
+        _, forms = individual_disturbances(item["obs"], path[None], cfg, modes=FORMS, aware=aware_by[None])
         for name, vcfg in collector.variants.items():
-            forms[f"exact@{name}"] = individual_disturbances(item["obs"], path[None], vcfg, modes=("exact",))[1]["exact"]
+            forms[f"exact@{name}"] = individual_disturbances(item["obs"], path[None], vcfg, modes=("exact",),
+                                                             aware=aware_by[name])[1]["exact"]
         rel = grid[1:]
         values = {f"w_{m}": forms[m][0, item["cols"]] for m in forms}
         values["inv_distance"] = inverse_min_distance(item["ped_xy"], item["ped_v"], path[1:], rel)
