@@ -91,7 +91,7 @@ class NIDConfig:
     velocity when the track gives none. ``max_speed`` m/s caps every sample's speed.
     """
 
-    m: int = 32
+    m: int = 64
     speed_std: float = 0.15
     speed_std_per_speed: float = 0.15
     lateral_std: float = 0.3
