@@ -122,3 +122,42 @@ def test_within_instant_tables_one_row_per_instant_and_predictor():
     assert (good["rho"] == 1.0).all() and (good["best"] == 1.0).all() and (good["regret_m"] == 0.0).all()
     bad = table[table.predictor == "bad"]
     assert np.allclose(bad["regret_m"], 0.3)
+
+
+def _benchmark_module():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parent / "benchmarks" / "disturbance_validity.py"
+    spec = importlib.util.spec_from_file_location("disturbance_validity_benchmark", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_benchmark_summarises_model_variants_beside_the_predictors():
+    # A variant column that equals the truth ranks it perfectly, per pedestrian and per instant;
+    # its paired difference to the distance rule is reported too.
+    bench = _benchmark_module()
+    assert bench.parse_variant("v planner.idp.awareness_memory=2.0 planner.nid.m=64") == (
+        "v", ["planner.idp.awareness_memory=2.0", "planner.nid.m=64"])
+    assert bench.planner_table(["planner.nid.m=64"]) == {"nid": {"m": 64}}
+    rng = np.random.default_rng(0)
+    n = 400
+    truth = rng.exponential(0.1, n)
+    peds = pd.DataFrame({"episode": np.repeat(["a", "b", "c", "d"], n // 4), "instant": np.repeat(np.arange(40), 10),
+                         "truth": truth, "w_exact@v": truth,
+                         **{p: rng.random(n) for p in bench.PREDICTORS}})
+    rows = []
+    for k in range(40):
+        t = rng.exponential(0.1, 6)
+        for c in range(6):
+            rows.append({"episode": "abcd"[k % 4], "instant": k, "truth_max": t[c], "truth_sum": 2 * t[c],
+                         "w_exact@v_max": t[c], "w_exact@v_sum": 2 * t[c],
+                         **{f"{p}_{a}": rng.random() for p in bench.PREDICTORS for a in ("max", "sum")}})
+    summary = bench.summarise(peds, pd.DataFrame(rows), boot=20)
+    v = summary[summary.predictor == "w_exact@v"].set_index(["unit", "figure"])["estimate"]
+    assert v["pedestrian-instant", "spearman rho"] == pytest.approx(1.0)
+    assert v["candidate (max)", "within-instant rho"] == pytest.approx(1.0)
+    assert v["candidate (sum)", "regret (m)"] == pytest.approx(0.0)
+    assert ("candidate (max)", "rho minus the distance predictor's") in v.index
