@@ -95,7 +95,7 @@ class NIDConfig:
     velocity when the track gives none. ``max_speed`` m/s caps every sample's speed.
     """
 
-    m: int = 32
+    m: int = 64
     speed_std: float = 0.15
     speed_std_per_speed: float = 0.15
     lateral_std: float = 0.3
@@ -115,8 +115,14 @@ class IDPConfig:
     c_robot * max_t gamma^t exp(-(|tau(t) - r(t)| - th_robot) / sigma) with sigma = ``robot_sigma``
     m for aware pedestrians and ``unaware_range`` * ``robot_sigma`` for unaware ones, dropped
     where below ``robot_floor``; or ``"indicator"``, the paper's c_robot 1[min_t |tau - r| <
-    th_robot] for aware pedestrians only. th_robot is the robot model's collision distance plus
-    ``robot_margin`` m. c_robot and robot_sigma are fitted on the simulator's reactions
+    th_robot] for aware pedestrians only. ``unaware_notice``: ``"none"`` keeps a pedestrian's
+    awareness of now over the whole horizon; ``"view"`` lets an unaware one take the aware range
+    from the step at which the candidate brings the robot into their view (``awareness_range``,
+    ``awareness_half_fov_deg`` of their walking direction on the constant-velocity path) on.
+    ``awareness_memory`` s: someone judged aware at a plan cycle that recent still counts as aware
+    in the robot term (a planner's memory over its cycles; 0: the awareness of now; the safety
+    checks always use the awareness of now).
+    th_robot is the robot model's collision distance plus ``robot_margin`` m. c_robot and robot_sigma are fitted on the simulator's reactions
     (docs/method.md, "Individual Disturbance"). IBR: each round re-derives every pedestrian's
     weights from its NID prior as the best response to the others' current weights, with
     ``damping`` (1 = none); a group stops when the largest total-variation change of a member's
@@ -150,6 +156,8 @@ class IDPConfig:
     c_robot: float = 30.0
     robot_sigma: float = 0.1
     unaware_range: float = 0.05
+    unaware_notice: Literal["none", "view"] = "none"
+    awareness_memory: float = 0.0
     robot_floor: float = 0.01
     robot_margin: float = 0.0
     d_cut: float = 3.0
@@ -173,6 +181,8 @@ class IDPConfig:
     def __post_init__(self) -> None:
         if not 0.0 < self.damping <= 1.0:
             raise ValueError(f"damping must be in (0, 1], got {self.damping}")
+        if self.awareness_memory < 0.0:
+            raise ValueError(f"awareness_memory must be >= 0, got {self.awareness_memory}")
         for name in ("robot_sigma", "unaware_range", "robot_floor"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
