@@ -835,13 +835,26 @@ def robot_costs(nid: NIDSamples, robot_xy: np.ndarray, *, config: IDPConfig, thr
         return out
     gap = distance(robot_xy[:, None], nid.mean[None]) - nid.spread[None]
     kk, ii = np.nonzero(gap.min(axis=2) <= reach[None])
+    inv = 1.0 / sigma
+    return _robot_costs_numpy(nid, robot_xy, kk, ii, inv_before=inv, inv_after=inv,
+                              notice=np.zeros(kk.size, np.int64), reach=reach[ii], log_discount=log_discount,
+                              c_robot=config.c_robot, threshold=threshold, out=out)
+
+
+def _robot_costs_numpy(nid: NIDSamples, robot_xy: np.ndarray, kk: np.ndarray, ii: np.ndarray, *,
+                       inv_before: np.ndarray, inv_after: np.ndarray, notice: np.ndarray, reach: np.ndarray,
+                       log_discount: np.ndarray, c_robot: float, threshold: float, out: np.ndarray) -> np.ndarray:
+    """The numpy form of ``_robot_cost_kernel`` for the pairs (kk, ii): 1/sigma is ``inv_before[i]``
+    before the pair's ``notice`` step and ``inv_after[i]`` from it on; ``reach`` per pair."""
+    steps = np.arange(nid.times.size)
     for s in range(0, kk.size, 256):
         k, i = kk[s:s + 256], ii[s:s + 256]
         d = distance(nid.samples[i], robot_xy[k][:, None])  # (P, m, T)
-        inv = (1.0 / sigma[i])[:, None, None]
-        val = config.c_robot * np.exp(np.minimum((log_discount[None, None] - inv * (d - threshold)).max(axis=2),
-                                                 MAX_EXPONENT))
-        out[k, i] = np.where(d.min(axis=2) <= reach[i][:, None], val, 0.0)
+        inv = np.where(steps[None, :] < notice[s:s + 256][:, None], inv_before[i][:, None],
+                       inv_after[i][:, None])[:, None, :]  # (P, 1, T)
+        val = c_robot * np.exp(np.minimum((log_discount[None, None] - inv * (d - threshold)).max(axis=2),
+                                          MAX_EXPONENT))
+        out[k, i] = np.where(d.min(axis=2) <= reach[s:s + 256][:, None], val, 0.0)
     return out
 
 
@@ -865,16 +878,9 @@ def _robot_costs_notice(nid: NIDSamples, robot_xy: np.ndarray, config: IDPConfig
                                          1.0 / sig_after, np.ascontiguousarray(notice[kk, ii]), float(threshold),
                                          np.ascontiguousarray(reach_kn[kk, ii]), float(config.c_robot))
         return out
-    steps = np.arange(T)
-    for s in range(0, kk.size, 256):
-        k, i = kk[s:s + 256], ii[s:s + 256]
-        d = distance(nid.samples[i], robot_xy[k][:, None])  # (P, m, T)
-        inv = np.where(steps[None, :] < notice[k, i][:, None], (1.0 / sig_before[i])[:, None],
-                       (1.0 / sig_after[i])[:, None])[:, None, :]  # (P, 1, T)
-        val = config.c_robot * np.exp(np.minimum((log_discount[None, None] - inv * (d - threshold)).max(axis=2),
-                                                 MAX_EXPONENT))
-        out[k, i] = np.where(d.min(axis=2) <= reach_kn[k, i][:, None], val, 0.0)
-    return out
+    return _robot_costs_numpy(nid, robot_xy, kk, ii, inv_before=1.0 / sig_before, inv_after=1.0 / sig_after,
+                              notice=notice[kk, ii], reach=reach_kn[kk, ii], log_discount=log_discount,
+                              c_robot=config.c_robot, threshold=threshold, out=out)
 
 
 def sample_distances(nid: NIDSamples, rows: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:

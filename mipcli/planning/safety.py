@@ -215,11 +215,8 @@ def passive_safe(*, cands: CandidateSet, robot: RobotModel, config: SafetyConfig
         # People who may not react: at rest, or (unaware_creep_speed > 0) creeping so slowly that a
         # contact at least unaware_creep_after s ahead leaves the replanning robot time to brake
         # to rest before it (docs/method.md, "Creeping toward people who may not react").
-        groups = [(~aware, creep_limits(steps, config, aware=False))]
-        if config.aware_creep_speed > 0.0:
-            groups.append((aware, creep_limits(steps, config)))
-        else:
-            groups = [(~aware, groups[0][1]), (aware, np.full(ts + S, 1e-3))]
+        # (aware_creep_speed = 0 makes the aware limit 1e-3 throughout: at rest for them.)
+        groups = [(~aware, creep_limits(steps, config, aware=False)), (aware, creep_limits(steps, config))]
         for who, still in groups:
             if who.any():
                 ok &= _people_clear(nid=_people(nid, who), paths=paths, start=start, moving=speed > still[None],
