@@ -135,3 +135,26 @@ def test_left_area_is_an_outcome_of_its_own():
     assert row.loc[0, "outcome"] == "left_area"
     assert row.loc[0, ["success", "timeout", "collision", "left_area"]].tolist() == [0.0, 0.0, 0.0, 1.0]
     assert row.loc[0, "execution_time_s"] == pytest.approx(6.0)
+
+
+def test_body_gap_is_measured_to_the_footprint_not_the_circumscribed_circle():
+    # A standing unicycle (0.6 m x 0.5 m box, circumscribed radius 0.39 m) facing +x; people at 0.7 m
+    # centre distance: a counted collision (below 0.74 m) wherever they stand, but beside the long
+    # side 0.7 - 0.25 - 0.25 = 0.2 m of air is left, ahead of the nose 0.7 - 0.3 - 0.25 = 0.15 m, and
+    # off a corner (0.7 m along the diagonal) 0.7 - 0.39 - 0.25 = 0.06 m.
+    from mipcli.metrics.safety import footprint_gaps
+
+    t = np.arange(0.0, 1.0, 0.1)
+    robot = RobotPath(t=t, x=np.zeros(t.size), y=np.zeros(t.size), theta=np.zeros(t.size), v=np.zeros(t.size))
+    corner = 0.7 * np.array([0.3, 0.25]) / np.hypot(0.3, 0.25)
+    peds = walkers(times=t, starts=[[0.0, 0.7], [0.7, 0.0], corner, [0.0, 0.1]], velocities=[[0.0, 0.0]] * 4)
+    gaps = footprint_gaps(robot=robot, pedestrians=peds, model=UNICYCLE).reshape(4, t.size).T  # rows person by person
+    np.testing.assert_allclose(gaps[0], [0.2, 0.15, 0.7 - np.hypot(0.3, 0.25) - 0.25, -0.4], atol=1e-9)
+    # Turned by 90 degrees the side and the nose swap.
+    robot = RobotPath(t=t, x=np.zeros(t.size), y=np.zeros(t.size), theta=np.full(t.size, np.pi / 2), v=np.zeros(t.size))
+    gaps = footprint_gaps(robot=robot, pedestrians=peds, model=UNICYCLE).reshape(4, t.size).T  # rows person by person
+    np.testing.assert_allclose(gaps[0, :2], [0.15, 0.2], atol=1e-9)
+    # The score reports the smallest gap beside the centre-distance collision.
+    peds = walkers(times=t, starts=[[0.0, 0.7]], velocities=[[0.0, 0.0]])
+    row = score_episode(episode=Episode(robot=robot, pedestrians=peds, goal=np.array([5.0, 0.0])), config=NO_REALISED)
+    assert row.loc[0, "collision"] == 1.0 and row.loc[0, "min_body_gap_m"] == pytest.approx(0.15, abs=1e-9)

@@ -30,6 +30,34 @@ def pedestrian_distances(*, robot: RobotPath, pedestrians: PedestrianStates, max
     return np.where(valid, dist, np.nan)
 
 
+def footprint_gaps(*, robot: RobotPath, pedestrians: PedestrianStates, model: RobotModel,
+                   max_gap: float = 0.5) -> np.ndarray:
+    r"""(M,) gap (m) between every pedestrian row's body, a disc of ``model.pedestrian_radius``, and
+    the robot's footprint polygon at the row's time: :math:`d(p_j(t), F(t)) - r_{ped}`, with
+    :math:`d` the distance from the centre to the polygon (negative inside it). Below 0 the bodies
+    overlap; NaN where the robot pose is unknown.
+
+    The collision test (``model.collision_distance``) is the paper's: a centre distance below the
+    footprint's circumscribed radius plus the pedestrian radius plus a safety margin. Beside a
+    rectangular footprint that leaves a person a hand's breadth from the robot's side, so this says
+    how close a counted collision really came.
+    """
+    from matplotlib.path import Path as MplPath  # imported here: matplotlib's import costs every CLI start
+
+    xy, theta, valid = robot_at_rows(robot=robot, pedestrians=pedestrians, max_gap=max_gap)
+    d = pedestrians.xy - xy
+    c, s = np.cos(theta), np.sin(theta)
+    local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
+    poly = model.footprint_array()
+    a, b = poly, np.roll(poly, -1, axis=0)
+    ab = b - a
+    t = np.clip(((local[:, None, :] - a[None]) * ab[None]).sum(-1) / (ab * ab).sum(-1)[None], 0.0, 1.0)
+    edge = np.linalg.norm(local[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=-1).min(axis=1)
+    inside = MplPath(poly).contains_points(local)
+    gap = np.where(inside, -edge, edge) - model.pedestrian_radius
+    return np.where(valid, gap, np.nan)
+
+
 def min_pedestrian_distance(*, robot: RobotPath, pedestrians: PedestrianStates, max_gap: float = 0.5) -> float:
     r"""Smallest robot-pedestrian centre distance over the episode, m: :math:`\min_{t, j} \| p_j(t) - r(t) \|`
     (NaN when no pedestrian was ever seen while the robot pose was known)."""

@@ -39,6 +39,7 @@ EXTRA_COLUMNS = [
     "pedestrians_met",
     "minor_flow_pedestrians_met",
     "min_distance_m",
+    "min_body_gap_m",
     "path_length_m",
     "path_irregularity_rad_per_m",
 ]
@@ -170,8 +171,8 @@ def score_episode_detailed(
     if not has_robot:
         robot_cols = ["complete_ratio_pct", "freezing_count", "jerk_m_per_s3", "frontal_interactions",
                       "cumulative_density_s_per_m2", "execution_time_s", "time_to_goal_s", "pedestrians_met",
-                      "minor_flow_pedestrians_met", "min_distance_m", "path_length_m", "path_irregularity_rad_per_m",
-                      "idp_realised_mean", "idp_realised_max", "fdp_realised_mean", "fdp_realised_max"]
+                      "minor_flow_pedestrians_met", "min_distance_m", "min_body_gap_m", "path_length_m",
+                      "path_irregularity_rad_per_m", "idp_realised_mean", "idp_realised_max", "fdp_realised_mean", "fdp_realised_max"]
         out.lack(robot_cols, "no robot odometry in the log")
         out.warn("no robot odometry: only the outcome, the planner's predictions and the counterfactual are scored")
     else:
@@ -297,7 +298,7 @@ def _score_robot(out: _Row, detail: EpisodeScore, episode: Episode, robot, peds,
 
     # -- people -------------------------------------------------------------------------------------
     crowd_cols = ["frontal_interactions", "cumulative_density_s_per_m2", "pedestrians_met",
-                  "minor_flow_pedestrians_met", "min_distance_m"]
+                  "minor_flow_pedestrians_met", "min_distance_m", "min_body_gap_m"]
     overlap = peds is not None and robot_pose_at(robot=robot, times=peds.t, max_gap=cfg.max_gap)[2].any()
     if peds is None:
         out.lack(crowd_cols, "the log has no pedestrians (/sim/pedestrians or /mip/tracks)")
@@ -344,6 +345,11 @@ def _score_robot(out: _Row, detail: EpisodeScore, episode: Episode, robot, peds,
             out.values["min_distance_m"] = d_min
         else:
             out.lack(["min_distance_m"], "no pedestrian seen while the robot pose was known")
+        gap = safety.footprint_gaps(robot=robot, pedestrians=peds, model=model, max_gap=cfg.max_gap)
+        if np.isfinite(gap).any():
+            out.values["min_body_gap_m"] = float(np.nanmin(gap))
+        else:
+            out.lack(["min_body_gap_m"], "no pedestrian seen while the robot pose was known")
 
     # -- realised IDP / FDP -------------------------------------------------------------------------------
     realised_cols = ["idp_realised_mean", "idp_realised_max", "fdp_realised_mean", "fdp_realised_max"]

@@ -38,7 +38,8 @@ def msg_to_row(msg: Any) -> dict[str, Any]:
     """An EpisodeMetrics message as a score row dict (seed NaN when -1), keys in COLUMNS order."""
     row: dict[str, Any] = {}
     for name in COLUMNS:
-        value = getattr(msg, name)
+        # A message written before a column existed (an older schema, embedded in its log) lacks it.
+        value = getattr(msg, name, float("nan") if name in NUMERIC_COLUMNS else "")
         if name == "seed":
             value = float("nan") if int(value) < 0 else int(value)
         elif name in NUMERIC_COLUMNS:

@@ -26,6 +26,7 @@ float64 time_to_goal_s
 float64 pedestrians_met
 float64 minor_flow_pedestrians_met
 float64 min_distance_m
+float64 min_body_gap_m
 float64 path_length_m
 float64 path_irregularity_rad_per_m
 # Disturbance the planner predicted for its chosen trajectory (mean / max over cycles)
