@@ -180,13 +180,16 @@ def test_cycle_diagnosis_categories():
     r = classify_cycle(table([stop, back, ahead("passive_safety", 5.0), ahead("static", 5.0), ahead("passive_safety", 5.0)]), **where)
     assert (r["category"], r["reason"], r["retreat"], r["stop_unsafe"]) == ("every forward dropped", "passive_safety", True, True)
     assert r["advance"] == pytest.approx(-2.0)
+    # The robot could have gained 2 m; what survived loses 2 m: the safety layer is the cap.
+    assert (r["best_advance"], r["survivor_advance"]) == (pytest.approx(2.0), pytest.approx(-2.0))
     r = classify_cycle(table([stop, back, ahead("", 12.0)]), **where)
     assert r["category"] == "excluded by no-contact preference"
     r = classify_cycle(table([stop, back, ahead("", 26.0, idp=3.0)]), **where)
     assert (r["category"], r["term"]) == ("lost on cost", "idp")  # 5 x (3 - 1) outweighs the rest
     assert classify_cycle(table([stop, back[:3] + (False,) + back[4:], ahead("", 5.0, chosen=True)]),
                           **where)["category"] == "forward chosen"
-    assert classify_cycle(table([stop[:3] + (False,) + stop[4:]]), **where)["category"] == "fallback"
+    r = classify_cycle(table([stop[:3] + (False,) + stop[4:]]), **where)
+    assert r["category"] == "fallback" and np.isnan(r["survivor_advance"]) and r["best_advance"] == pytest.approx(0.0)
     assert classify_cycle(table([stop, back]), **where)["category"] == "no forward candidate"
 
 

@@ -16,6 +16,10 @@ says why the robot did or did not head for the goal. The advance of a candidate 
 - ``"lost on cost"``: the cheapest forward survivor cost more; ``term`` is the cost term with
   the largest share of the difference (``idp``, ``fdp``, ``progress``, ``smooth`` weighted by
   ``config``, or ``consistency``, the difference of the discounts).
+
+Beside the category, ``best_advance`` and ``survivor_advance`` are the largest advance of any
+candidate and of any survivor (NaN when none survived): against a stream the first is what the
+robot could drive and the second what the safety layer lets it, so their gap is the cap.
 """
 
 from __future__ import annotations
@@ -32,7 +36,9 @@ def classify_cycle(table: pd.DataFrame, *, position: np.ndarray, goal: np.ndarra
                    config: PlannerConfig | None = None, forward: float = 0.3) -> dict:
     """One cycle's diagnosis: ``category``, ``reason`` (drop reason, or ""), ``term`` (losing
     cost term, or ""), ``advance`` (m, of the chosen candidate; 0 on a fallback),
-    ``retreat`` (the choice is a retreat) and ``stop_unsafe`` (the stop failed passive safety)."""
+    ``retreat`` (the choice is a retreat), ``stop_unsafe`` (the stop failed passive safety),
+    ``best_advance`` and ``survivor_advance`` (m, the largest advance of all candidates and of
+    the survivors)."""
     cfg = config or PlannerConfig()
     goal = np.asarray(goal, dtype=float)[:2]
     d_now = float(np.linalg.norm(np.asarray(position, dtype=float)[:2] - goal))
@@ -42,7 +48,9 @@ def classify_cycle(table: pd.DataFrame, *, position: np.ndarray, goal: np.ndarra
     fwd = advance > forward
     stop = (table.kind == "stop").to_numpy()
     out = dict(category="", reason="", term="", advance=0.0, retreat=False,
-               stop_unsafe=bool((stop & (dropped == "passive_safety")).any()))
+               stop_unsafe=bool((stop & (dropped == "passive_safety")).any()),
+               best_advance=float(advance.max()) if advance.size else float("nan"),
+               survivor_advance=float(advance[ok].max()) if ok.any() else float("nan"))
     chosen = np.flatnonzero(table.chosen.to_numpy())
     if chosen.size == 0:
         return dict(out, category="fallback")

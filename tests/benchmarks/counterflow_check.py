@@ -12,6 +12,13 @@ distance over time of two runs into ``DIR_B/goal_distance.png``.
     python tests/benchmarks/counterflow_check.py --scenarios NC-UT,FI-UT,BA-UT,NC-DT --seeds 0,1,2 --out DIR
     python tests/benchmarks/counterflow_check.py --plot BEFORE_DIR AFTER_DIR
     python tests/benchmarks/counterflow_check.py --head-on docs/img/post_check_head_on.png
+    python tests/benchmarks/counterflow_check.py --classify 'GRID/episodes/*-UT/mip/ep*.mcap'
+
+``--classify GLOB`` runs nothing: it classifies the cycles of existing episode logs (a ``mip
+bench`` grid's, say; the scenario is read from each log's ``/sim/outcome``) and prints, per
+scenario, how far toward the goal the best candidate, the best survivor of the safety checks and
+the choice end over the horizon: against a stream, the gap between the first two is what the
+safety layer takes.
 """
 
 from __future__ import annotations
@@ -65,6 +72,29 @@ def classify_log(log: Path, scenario: str, overrides: list[str]) -> pd.DataFrame
                          t=msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
                 rows.append(r)
     return pd.DataFrame(rows)
+
+
+def scenario_of(log: Path) -> str:
+    from mipcli.log import open_log
+
+    with open_log(str(log)) as reader:
+        for m in reader.messages(topics=["/sim/outcome"]):
+            return m.decode().scenario
+    raise SystemExit(f"{log}: no /sim/outcome, so no scenario to take the goal from")
+
+
+def caps_table(cycles: pd.DataFrame, horizon: float = 4.0, creep: float = 0.4) -> str:
+    """Per scenario: medians of the three advances (m over the horizon) and how often the best
+    survivor is no faster than ``creep`` m/s (the aware creep speed)."""
+    lines = [f"| scenario | logs | cycles | best candidate m / {horizon:g} s | best survivor | chosen | "
+             f"cycles whose best survivor gains < {creep * horizon:g} m ({creep:g} m/s) % | "
+             "chosen 0.5 m or more short of the best survivor % |", "|" + " --- |" * 8]
+    for scen, g in cycles.groupby("scenario", sort=True):
+        surv = g.survivor_advance.fillna(-np.inf)
+        lines.append(f"| {scen} | {g.log.nunique()} | {len(g)} | {g.best_advance.median():.2f} | "
+                     f"{g.survivor_advance.median():.2f} | {g.advance.median():.2f} | "
+                     f"{100 * (surv < creep * horizon).mean():.0f} | {100 * (g.advance < surv - 0.5).mean():.0f} |")
+    return "\n".join(lines) + "\n"
 
 
 def summarise(episodes: pd.DataFrame, cycles: pd.DataFrame) -> str:
@@ -183,7 +213,21 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path)
     ap.add_argument("--plot", nargs=2, type=Path, metavar=("BEFORE", "AFTER"))
     ap.add_argument("--head-on", type=Path, metavar="PNG", help="draw the post-check figure and exit")
+    ap.add_argument("--classify", metavar="GLOB", help="classify the cycles of existing logs and exit")
     args = ap.parse_args(argv)
+    if args.classify:
+        import glob
+
+        logs = sorted(Path(p) for p in glob.glob(args.classify))
+        if not logs:
+            ap.error(f"--classify: no file matches {args.classify}")
+        parts = []
+        for log in logs:
+            c = classify_log(log, scenario_of(log), args.overrides)
+            c["scenario"], c["log"] = scenario_of(log), str(log)
+            parts.append(c)
+        print(caps_table(pd.concat(parts)))
+        return 0
     if args.head_on:
         print(head_on_figure(args.head_on))
         return 0
