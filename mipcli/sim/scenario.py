@@ -14,7 +14,7 @@ File layout (units: m, s, rad; coordinates in the world frame)::
     bounds = [xmin, ymin, xmax, ymax]       # simulated area; pedestrians leaving it are removed
     time_limit = 60.0                       # s, episode time limit
     warmup = 30.0                           # s of crowd simulation before the robot starts
-    distracted_fraction = 0.2               # share of pedestrians that never notice the robot
+    distracted_fraction = 0.2               # share of distracted pedestrians (notice the robot late, at short range)
     goal_tolerance = 0.5                    # m
     obstacles = [[[x, y], ...], ...]        # polygons
     [[flows]]

@@ -5,8 +5,8 @@ geometry_msgs/Point position      # m (z = 0)
 geometry_msgs/Vector3 velocity    # m/s
 float64 body_yaw                  # rad, body (torso) heading
 float64 gaze_yaw                  # rad, head/gaze direction in the world frame
-bool aware                        # true awareness of the robot (robot within the field of view, not distracted)
-bool distracted                   # never notices the robot
+bool aware                        # true awareness of the robot (noticed it within the last awareness_memory s)
+bool distracted                   # notices the robot late and at short range (docs/simulation.md)
 string kind                       # "pedestrian" or "rider"
 int32 group                       # group id, -1 when walking alone
 string flow                       # name of the scenario flow it belongs to
