@@ -242,6 +242,12 @@ class SafetyConfig:
     faster than ``exposure_min_speed`` m/s whose constant-velocity paths pass a candidate's end
     point within ``exposure_window`` s, each counted 1 within the collision distance and falling
     to 0 at ``exposure_band`` m beyond it (where a robot that must wait would be walked into).
+    ``creep_evidence`` says who counts as aware for those creep rules: ``"heading"`` (default:
+    the planner's awareness flags, the body-heading test) or ``"reaction"``: only those flagged
+    aware who have also been seen raising their minimal predicted distance to the robot by
+    ``reaction_rise`` m within ``reaction_window`` s, for ``reaction_memory`` s after
+    (:class:`mipcli.planning.reaction.ReactionMemory`; standing people keep their flag), so a
+    walker who faces the robot but keeps a straight course at it meets it at rest.
     The default is ``"mean"``, not the notes' ``"samples"``: with every sample, a robot among
     walkers 1 m away in a 3 m corridor has no passively safe candidate at all and never moves
     (docs/method.md, "Passive safety").
@@ -256,6 +262,10 @@ class SafetyConfig:
     aware_creep_after: float = 0.5
     unaware_creep_speed: float = 0.2
     unaware_creep_after: float = 1.0
+    creep_evidence: Literal["heading", "reaction"] = "heading"
+    reaction_window: float = 1.0
+    reaction_rise: float = 0.1
+    reaction_memory: float = 3.0
     static_margin: float = 0.05
     post_check: bool = True
     post_check_horizon: float = 4.0

@@ -57,6 +57,7 @@ from mipcli.planning.consistency import (
     update_state,
 )
 from mipcli.planning.nid import NIDSamples, sample_nid
+from mipcli.planning.reaction import ReactionMemory
 
 PHASES = ("triangulation", "candidates", "prefilter", "nid", "passive_safety", "pid", "tid", "wasserstein",
           "flow_prediction", "fdp", "selection", "post_check", "total")
@@ -219,6 +220,7 @@ class Planner:
         self._flow = None  # (time, prediction) predicted by the planner itself
         self._route = None  # (key, RouteGuide or None, map) for the current static map and goal
         self._aware_memory = idp_mod.AwarenessMemory()  # idp.awareness_memory over the cycles
+        self._reaction = self._new_reaction()  # safety.creep_evidence = "reaction" over the cycles
 
     def reset(self, *, seed: int | None = None) -> None:
         from dataclasses import replace
@@ -229,6 +231,11 @@ class Planner:
         self.cycle = 0
         self._flow = None
         self._aware_memory = idp_mod.AwarenessMemory()
+        self._reaction = self._new_reaction()
+
+    def _new_reaction(self) -> ReactionMemory:
+        s = self.config.safety
+        return ReactionMemory(window=s.reaction_window, rise=s.reaction_rise, memory=s.reaction_memory)
 
     def flow_for(self, obs: Observation, crowd: Crowd, goal: np.ndarray):
         """The flow map FDP uses: the observation's, else (``fdp.predict_flow``) the planner's own
@@ -331,6 +338,11 @@ class Planner:
 
         aware = awareness_flags(crowd, pos, cfg.idp)
         aware_idp = self._aware_memory.update(crowd.ids, aware, obs.time, cfg.idp.awareness_memory)
+        if cfg.safety.creep_evidence == "reaction":
+            # The creep rules trust only those seen avoiding the robot; IDP keeps the flags.
+            aware = aware & self._reaction.update(ids=crowd.ids, positions=crowd.positions,
+                                                  velocities=crowd.velocities, robot_xy=pos, t=obs.time,
+                                                  standing_flags=aware)
         if cfg.safety.passive:
             safe = np.zeros(K, dtype=bool)
             idx = np.flatnonzero(static_ok)

@@ -1,0 +1,75 @@
+"""Awareness from motion (safety.creep_evidence = "reaction"): the minimal predicted distance and
+who has been seen raising it (mipcli.planning.reaction; docs/method.md, "Passive safety")."""
+
+import numpy as np
+import pytest
+
+from mipcli.errors import ConfigError
+from mipcli.planning.config import PlannerConfig, SafetyConfig, planner_config
+from mipcli.planning.planner import Planner
+from mipcli.planning.reaction import ReactionMemory, minimal_predicted_distance
+from mipcli.robot import UNICYCLE
+from mipcli.types import Crowd, Observation, RobotState
+
+
+def test_minimal_predicted_distance_of_a_straight_walk():
+    pos = np.array([[5.0, 0.0], [5.0, 1.0], [5.0, 0.0], [3.0, 4.0]])
+    vel = np.array([[-1.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [0.0, 0.0]])
+    # head-on 0 m; passing 1 m to the side; walking away and standing: the distance now
+    np.testing.assert_allclose(minimal_predicted_distance(pos, vel, np.zeros(2)), [0.0, 1.0, 5.0, 5.0], atol=1e-12)
+
+
+def test_a_walker_is_reacting_once_it_raises_its_mpd_and_stays_so_for_the_memory():
+    mem = ReactionMemory(window=1.0, rise=0.1, memory=3.0)
+    robot = np.zeros(2)
+    flags = []
+    for k in range(60):  # 0.1 s steps: straight at the robot for 2 s, then sidestepping at 0.3 m/s
+        t = 0.1 * k
+        lateral = 0.0 if t < 2.0 else 0.3
+        y = 0.0 if t < 2.0 else 0.3 * (t - 2.0)
+        flags.append(bool(mem.update(ids=np.array([7]), positions=np.array([[6.0 - 1.2 * t, y]]),
+                                     velocities=np.array([[-1.2, lateral]]), robot_xy=robot, t=t)[0]))
+    first = flags.index(True)
+    assert not any(flags[:20])  # a straight course at the robot is no evidence, however long
+    assert 20 <= first <= 27  # seen within 0.7 s of the sidestep (the MPD rises 0.1 m)
+    # Kept while the MPD stays raised, then for the memory: 3 s after the last rise.
+    quiet = ReactionMemory(window=1.0, rise=0.1, memory=0.5)
+    quiet.update(ids=np.array([1]), positions=np.array([[5.0, 0.0]]), velocities=np.array([[-1.0, 0.0]]), robot_xy=robot, t=0.0)
+    assert quiet.update(ids=np.array([1]), positions=np.array([[4.9, 0.3]]), velocities=np.array([[-1.0, 0.0]]),
+                        robot_xy=robot, t=0.1)[0]
+    assert quiet.update(ids=np.array([1]), positions=np.array([[4.8, 0.3]]), velocities=np.array([[-1.0, 0.0]]),
+                        robot_xy=robot, t=0.5)[0]
+    assert not quiet.update(ids=np.array([1]), positions=np.array([[4.0, 0.3]]), velocities=np.array([[-1.0, 0.0]]),
+                            robot_xy=robot, t=1.2)[0]
+    # Standing people keep the flag they are given.
+    got = mem.update(ids=np.array([8, 9]), positions=np.array([[2.0, 0.0], [2.0, 1.0]]),
+                     velocities=np.zeros((2, 2)), robot_xy=robot, t=10.0, standing_flags=np.array([True, False]))
+    assert got.tolist() == [True, False]
+
+
+def _head_on_planner(evidence: str):
+    # A walker 3.5 m ahead walking straight at the robot at 1.2 m/s, facing it (judged aware by the
+    # heading test): contact in about 1.4 s if the robot stood; the robot heads for a goal behind them.
+    cfg = PlannerConfig(safety=SafetyConfig(creep_evidence=evidence, aware_creep_speed=0.8))
+    planner = Planner(cfg)
+    crowd = Crowd(ids=np.array([3]), positions=np.array([[3.5, 0.0]]), velocities=np.array([[-1.2, 0.0]]),
+                  aware=np.array([True]))
+    obs = Observation(time=0.0, robot=RobotState(t=0.0, x=0.0, y=0.0, theta=0.0, v=0.0), robot_model=UNICYCLE,
+                      goal=np.array([10.0, 0.0]), crowd=crowd)
+    return planner.plan(obs)
+
+
+def test_a_walker_keeping_a_straight_course_at_the_robot_is_met_at_rest():
+    heading = _head_on_planner("heading").candidates
+    reaction = _head_on_planner("reaction").candidates
+
+    def fastest_survivor(table):  # along the walker's line (paths round them survive either way)
+        ok = (table.dropped == "") & (table.end_y.abs() < 0.5)
+        return float(table.end_x[ok].max())
+
+    # Trusting the heading, the robot may drive at up to 0.8 m/s toward the walker (2.88 m in 4 s);
+    # waiting for a reaction, only a creep as toward the unaware survives (0.15 m/s: 0.58 m).
+    assert fastest_survivor(heading) > 2.5
+    assert fastest_survivor(reaction) < 0.2 * 4.0
+    with pytest.raises(ConfigError, match="creep_evidence"):
+        planner_config({"safety": {"creep_evidence": "guess"}})
