@@ -20,28 +20,40 @@ def test_minimal_predicted_distance_of_a_straight_walk():
 
 
 def test_a_walker_is_reacting_once_it_raises_its_mpd_and_stays_so_for_the_memory():
-    mem = ReactionMemory(window=1.0, rise=0.1, memory=3.0)
+    mem = ReactionMemory(window=2.0, rise=0.3, memory=3.0)
     robot = np.zeros(2)
     flags = []
-    for k in range(60):  # 0.1 s steps: straight at the robot for 2 s, then sidestepping at 0.3 m/s
+    for k in range(60):  # 0.1 s steps: straight at the robot for 3 s, then sidestepping at 0.6 m/s
         t = 0.1 * k
-        lateral = 0.0 if t < 2.0 else 0.3
-        y = 0.0 if t < 2.0 else 0.3 * (t - 2.0)
-        flags.append(bool(mem.update(ids=np.array([7]), positions=np.array([[6.0 - 1.2 * t, y]]),
+        lateral = 0.0 if t < 3.0 else 0.6
+        y = 0.0 if t < 3.0 else 0.6 * (t - 3.0)
+        flags.append(bool(mem.update(ids=np.array([7]), positions=np.array([[8.0 - 1.2 * t, y]]),
                                      velocities=np.array([[-1.2, lateral]]), robot_xy=robot, t=t)[0]))
     first = flags.index(True)
-    assert not any(flags[:20])  # a straight course at the robot is no evidence, however long
-    assert 20 <= first <= 27  # seen within 0.7 s of the sidestep (the MPD rises 0.1 m)
-    # Kept while the MPD stays raised, then for the memory: 3 s after the last rise.
-    quiet = ReactionMemory(window=1.0, rise=0.1, memory=0.5)
-    quiet.update(ids=np.array([1]), positions=np.array([[5.0, 0.0]]), velocities=np.array([[-1.0, 0.0]]), robot_xy=robot, t=0.0)
-    assert quiet.update(ids=np.array([1]), positions=np.array([[4.9, 0.3]]), velocities=np.array([[-1.0, 0.0]]),
-                        robot_xy=robot, t=0.1)[0]
-    assert quiet.update(ids=np.array([1]), positions=np.array([[4.8, 0.3]]), velocities=np.array([[-1.0, 0.0]]),
-                        robot_xy=robot, t=0.5)[0]
-    assert not quiet.update(ids=np.array([1]), positions=np.array([[4.0, 0.3]]), velocities=np.array([[-1.0, 0.0]]),
-                            robot_xy=robot, t=1.2)[0]
-    # Standing people keep the flag they are given.
+    assert not any(flags[:30])  # a straight course at the robot is no evidence, however long
+    # Turning away moves the MPD at once (to about 2 m): seen within 0.1-0.6 s of the sidestep.
+    assert 31 <= first <= 36 and all(flags[first:])
+
+
+def test_noise_is_not_a_reaction_but_a_sidestep_through_it_is():
+    rng = np.random.default_rng(0)
+    robot = np.zeros(2)
+
+    def run(lateral_speed):
+        mem = ReactionMemory()
+        seen = []
+        for k in range(50):  # walking at the robot from 7 m, tracked with the simulator's noise
+            t = 0.1 * k
+            true_vy = 0.0 if t < 2.5 else lateral_speed
+            pos = np.array([[7.0 - 1.3 * t, true_vy * max(t - 2.5, 0.0)]]) + rng.normal(0, 0.05, (1, 2))
+            vel = np.array([[-1.3, true_vy]]) + rng.normal(0, 0.1, (1, 2))
+            seen.append(bool(mem.update(ids=np.array([1]), positions=pos, velocities=vel, robot_xy=robot, t=t)[0]))
+        return seen
+
+    assert not any(run(0.0))
+    assert any(run(0.8)[25:])
+    # Standing people keep the flag they are given; the memory expires.
+    mem = ReactionMemory(window=2.0, rise=0.3, memory=0.5)
     got = mem.update(ids=np.array([8, 9]), positions=np.array([[2.0, 0.0], [2.0, 1.0]]),
                      velocities=np.zeros((2, 2)), robot_xy=robot, t=10.0, standing_flags=np.array([True, False]))
     assert got.tolist() == [True, False]

@@ -245,7 +245,8 @@ class SafetyConfig:
     ``creep_evidence`` says who counts as aware for those creep rules: ``"heading"`` (default:
     the planner's awareness flags, the body-heading test) or ``"reaction"``: only those flagged
     aware who have also been seen raising their minimal predicted distance to the robot by
-    ``reaction_rise`` m within ``reaction_window`` s, for ``reaction_memory`` s after
+    ``reaction_rise`` m (the mean over the newer half of the last ``reaction_window`` s against
+    the older half's), for ``reaction_memory`` s after
     (:class:`mipcli.planning.reaction.ReactionMemory`; standing people keep their flag), so a
     walker who faces the robot but keeps a straight course at it meets it at rest.
     The default is ``"mean"``, not the notes' ``"samples"``: with every sample, a robot among
@@ -263,8 +264,8 @@ class SafetyConfig:
     unaware_creep_speed: float = 0.2
     unaware_creep_after: float = 1.0
     creep_evidence: Literal["heading", "reaction"] = "heading"
-    reaction_window: float = 1.0
-    reaction_rise: float = 0.1
+    reaction_window: float = 2.0
+    reaction_rise: float = 0.3
     reaction_memory: float = 3.0
     static_margin: float = 0.05
     post_check: bool = True

@@ -10,9 +10,13 @@ constant-velocity path to the robot's position,
 
     MPD_i(t) = | (p_i - r) + v_i t* |,   t* = max(0, -(p_i - r) . v_i / |v_i|^2)     (m),
 
-and calls a pedestrian *reacting* when its MPD has risen by ``rise`` m or more above its minimum
-over the last ``window`` s, and keeps that for ``memory`` s (the regulation phase holds the
-raised MPD, so the rise is seen once). A standing pedestrian (below ``min_speed``) keeps the flag
+and calls a pedestrian *reacting* when the mean MPD over the newer half of the last ``window`` s
+exceeds the mean over the older half by ``rise`` m or more (each half with at least three
+observations), and keeps that for ``memory`` s (the regulation phase holds the raised MPD, so the
+rise is seen once). Halves' means, not single values: a tracked velocity's noise moves the MPD
+of someone 3 m away by about 0.17 m from one cycle to the next (0.1 m/s per component, docs/
+simulation.md), and a rise above the window's minimum would see a reaction in everyone; a real
+one takes the MPD from near 0 to about 1 m within a second (Olivier et al.). A standing pedestrian (below ``min_speed``) keeps the flag
 it has: it walks into nobody. The robot's position is taken as fixed for the MPD: a robot that
 creeps toward someone barely moves the line of that person's walk, and one that turns away is
 clear of them anyway.
@@ -39,7 +43,7 @@ class ReactionMemory:
     """Per pedestrian id, the MPD history of the last ``window`` s and the last time a rise of
     ``rise`` m was seen; :meth:`update` returns who counts as reacting now."""
 
-    def __init__(self, *, window: float = 1.0, rise: float = 0.1, memory: float = 3.0, min_speed: float = 0.3) -> None:
+    def __init__(self, *, window: float = 2.0, rise: float = 0.3, memory: float = 3.0, min_speed: float = 0.3) -> None:
         self.window, self.rise, self.memory, self.min_speed = float(window), float(rise), float(memory), float(min_speed)
         self._history: dict[int, deque[tuple[float, float]]] = {}
         self._reacted: dict[int, float] = {}
@@ -57,7 +61,7 @@ class ReactionMemory:
             hist.append((float(t), float(mpd[k])))
             while hist and hist[0][0] < t - self.window - 1e-9:
                 hist.popleft()
-            if speed[k] >= self.min_speed and mpd[k] - min(d for _, d in hist) >= self.rise - 1e-12:
+            if speed[k] >= self.min_speed and self._risen(hist, t):
                 self._reacted[int(i)] = float(t)
             out[k] = t - self._reacted.get(int(i), -np.inf) <= self.memory + 1e-9
         if standing_flags is not None:
@@ -69,6 +73,14 @@ class ReactionMemory:
             self._history.pop(i, None)
             self._reacted.pop(i, None)
         return out
+
+    def _risen(self, hist: deque[tuple[float, float]], t: float) -> bool:
+        middle = t - 0.5 * self.window
+        older = [d for s, d in hist if s < middle - 1e-9]
+        newer = [d for s, d in hist if s >= middle - 1e-9]
+        if len(older) < 3 or len(newer) < 3:
+            return False
+        return float(np.mean(newer)) - float(np.mean(older)) >= self.rise - 1e-12
 
 
 __all__ = ["ReactionMemory", "minimal_predicted_distance"]
