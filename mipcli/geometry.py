@@ -18,6 +18,26 @@ from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
 
+def nearest_points_on_segments(points: np.ndarray, segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each of ``points`` (n, 2), the nearest point on any of ``segments`` (s, 2, 2) and its
+    distance: ((n, 2), (n,)) m. The clamped projection onto each segment, the nearest kept."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    n = points.shape[0]
+    if segments.shape[0] == 0 or n == 0:
+        return np.zeros((n, 2)), np.full(n, np.inf)
+    a = segments[:, 0, :]
+    ab = segments[:, 1, :] - a
+    ab2 = np.maximum((ab * ab).sum(axis=1), 1e-9)
+    ap = points[:, None, :] - a[None, :, :]
+    s = np.clip((ap * ab[None]).sum(axis=2) / ab2[None], 0.0, 1.0)
+    closest = a[None] + s[..., None] * ab[None]
+    delta = points[:, None, :] - closest
+    d2 = (delta * delta).sum(axis=2)
+    k = np.argmin(d2, axis=1)
+    rows = np.arange(n)
+    return closest[rows, k], np.sqrt(d2[rows, k])
+
+
 @dataclass(kw_only=True)
 class StaticMap:
     """Occupancy grid with a signed distance field (m, positive in free space)."""

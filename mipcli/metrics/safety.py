@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mipcli.geometry import StaticMap
+from mipcli.geometry import StaticMap, nearest_points_on_segments
 from mipcli.metrics.episode import OutcomeRecord, PedestrianStates, RobotPath
 from mipcli.metrics.timebase import robot_at_rows
 from mipcli.robot import RobotModel
@@ -49,10 +49,7 @@ def footprint_gaps(*, robot: RobotPath, pedestrians: PedestrianStates, model: Ro
     c, s = np.cos(theta), np.sin(theta)
     local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], axis=1)
     poly = model.footprint_array()
-    a, b = poly, np.roll(poly, -1, axis=0)
-    ab = b - a
-    t = np.clip(((local[:, None, :] - a[None]) * ab[None]).sum(-1) / (ab * ab).sum(-1)[None], 0.0, 1.0)
-    edge = np.linalg.norm(local[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=-1).min(axis=1)
+    edge = nearest_points_on_segments(local, np.stack([poly, np.roll(poly, -1, axis=0)], axis=1))[1]
     inside = MplPath(poly).contains_points(local)
     gap = np.where(inside, -edge, edge) - model.pedestrian_radius
     return np.where(valid, gap, np.nan)

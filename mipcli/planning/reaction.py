@@ -28,15 +28,13 @@ from collections import deque
 
 import numpy as np
 
+from mipcli.planning.safety import closest_approach
+
 
 def minimal_predicted_distance(positions: np.ndarray, velocities: np.ndarray, robot_xy: np.ndarray) -> np.ndarray:
     """(n,) MPD (m) of each constant-velocity path to the point ``robot_xy``: the closest it
     comes from now on (the current distance for someone walking away or standing)."""
-    rel = np.asarray(positions, dtype=float) - np.asarray(robot_xy, dtype=float)[None]
-    v = np.asarray(velocities, dtype=float)
-    speed2 = (v * v).sum(axis=1)
-    t_star = np.where(speed2 > 1e-12, np.maximum(-(rel * v).sum(axis=1) / np.maximum(speed2, 1e-12), 0.0), 0.0)
-    return np.linalg.norm(rel + v * t_star[:, None], axis=1)
+    return closest_approach(robot_xy, positions, velocities)[1][0]
 
 
 class ReactionMemory:

@@ -307,6 +307,19 @@ def post_check_collisions(*, cands: CandidateSet, nid: NIDSamples, argmax: np.nd
                          times=nid.times, closing_only=closing_only, still=still)
 
 
+def closest_approach(targets: np.ndarray, positions: np.ndarray, velocities: np.ndarray, *,
+                     horizon: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+    """When and how close each constant-velocity path p_i + v_i t comes to each of ``targets``
+    (K, 2): t*_ki = (e_k - p_i) . v_i / |v_i|^2 (s, unclamped; 0 for someone standing) and the
+    miss distance |e_k - p_i - v_i clip(t*_ki, 0, ``horizon``)| (m), both (K, n)."""
+    rel = np.asarray(targets, dtype=float).reshape(-1, 2)[:, None, :] - np.asarray(positions, dtype=float)[None]
+    v = np.asarray(velocities, dtype=float)
+    speed2 = (v * v).sum(axis=1)[None]
+    t_star = np.where(speed2 > 1e-12, (rel * v[None]).sum(axis=-1) / np.maximum(speed2, 1e-12), 0.0)
+    miss = np.linalg.norm(rel - v[None] * np.clip(t_star, 0.0, horizon)[..., None], axis=-1)
+    return t_star, miss
+
+
 def oncoming_exposure(*, ends: np.ndarray, positions: np.ndarray, velocities: np.ndarray, travel: np.ndarray,
                       radius: float, band: float, window: float, min_speed: float) -> np.ndarray:
     """(K,) people (soft count) who would walk into a robot standing at each of ``ends`` (K, 2).
@@ -334,14 +347,10 @@ def oncoming_exposure(*, ends: np.ndarray, positions: np.ndarray, velocities: np
     ok &= velocities @ np.asarray(travel, dtype=float).reshape(2) < -min_speed
     if not ok.any():
         return out
-    p, v = positions[ok], velocities[ok]
-    rel = ends[:, None, :] - p[None]  # (K, n, 2)
-    t_star = (rel * v[None]).sum(axis=-1) / (v * v).sum(axis=1)[None]
-    t_star = np.minimum(t_star, window)
-    miss = np.linalg.norm(rel - v[None] * t_star[..., None], axis=-1)
+    t_star, miss = closest_approach(ends, positions[ok], velocities[ok], horizon=window)
     share = np.clip((radius + band - miss) / max(band, 1e-9), 0.0, 1.0)
     return np.where(t_star > 0.0, share, 0.0).sum(axis=1)
 
 
-__all__ = ["static_clear", "oncoming_exposure", "passive_safe", "braking_branches", "closing_contacts", "post_check_collisions",
+__all__ = ["static_clear", "closest_approach", "oncoming_exposure", "passive_safe", "braking_branches", "closing_contacts", "post_check_collisions",
            "path_contacts", "creep_limits"]

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from mipcli.geometry import nearest_points_on_segments
 from mipcli.sim._kernels import HAVE_NUMBA, cell_pair_sums, nearest_segments
 
 _EPS = 1e-9
@@ -191,6 +192,10 @@ def interaction_forces_numpy(
     return out
 
 
+# The numpy reference lives in mipcli.geometry (the score's footprint gap uses it too).
+nearest_segment_points_numpy = nearest_points_on_segments
+
+
 def nearest_segment_points(points: np.ndarray, segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For each point, the nearest point on any segment and its distance: ((n, 2), (n,)).
 
@@ -205,22 +210,6 @@ def nearest_segment_points(points: np.ndarray, segments: np.ndarray) -> tuple[np
     dist = np.empty(n)
     nearest_segments(np.ascontiguousarray(points, dtype=float), np.ascontiguousarray(segments, dtype=float), closest, dist)
     return closest, dist
-
-
-def nearest_segment_points_numpy(points: np.ndarray, segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`nearest_segment_points` with numpy's vector operations (the reference)."""
-    n = points.shape[0]
-    a = segments[:, 0, :]
-    ab = segments[:, 1, :] - a
-    ab2 = np.maximum((ab * ab).sum(axis=1), _EPS)
-    ap = points[:, None, :] - a[None, :, :]
-    s = np.clip((ap * ab[None]).sum(axis=2) / ab2[None], 0.0, 1.0)
-    closest = a[None] + s[..., None] * ab[None]
-    delta = points[:, None, :] - closest
-    d2 = (delta * delta).sum(axis=2)
-    k = np.argmin(d2, axis=1)
-    rows = np.arange(n)
-    return closest[rows, k], np.sqrt(d2[rows, k])
 
 
 def obstacle_forces(

@@ -34,12 +34,14 @@ import numpy as np
 import pandas as pd
 
 
-def run_episode(scenario: str, seed: int, out: Path, overrides: list[str], duration: float) -> dict:
-    log = out / f"{scenario.lower().replace('-', '_')}_{seed}.mcap"
-    cmd = ["mip", "simulate", scenario, "--policy", "mip", "--seed", str(seed), "--duration", str(duration),
+def run_episode(scenario: str, seed: int, out: Path, overrides: list[str], duration: float, *,
+                policy: str = "mip", tag: str = "") -> dict:
+    """``mip simulate`` one episode (``overrides`` go to ``[policy.POLICY]``) and ``mip score`` it."""
+    log = out / f"{scenario.lower().replace('-', '_')}{tag}_{seed}.mcap"
+    cmd = ["mip", "simulate", scenario, "--policy", policy, "--seed", str(seed), "--duration", str(duration),
            "--sensors", "none", "-q", "-o", str(log)]
     for o in overrides:
-        cmd += ["--set", f"policy.mip.{o}"]
+        cmd += ["--set", f"policy.{policy}.{o}"]
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
     subprocess.run(cmd, check=True)
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - before

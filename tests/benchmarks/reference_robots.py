@@ -13,11 +13,13 @@ was a distracted walker (the simulator's own flag, from ``/sim/pedestrians``).
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 from pathlib import Path
 
 import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from counterflow_check import run_episode  # noqa: E402  (the same simulate-and-score step)
 
 
 def seeds_of(text: str) -> list[int]:
@@ -54,14 +56,9 @@ def main(argv=None) -> int:
     for scen in args.scenarios.split(","):
         for speed in (float(s) for s in args.speeds.split(",")):
             for seed in seeds_of(args.seeds):
-                log = args.out / f"{scen.lower().replace('-', '_')}_v{speed:g}_{seed}.mcap"
-                subprocess.run(["mip", "simulate", scen, "--policy", "straight", "--set", f"policy.straight.speed={speed}",
-                                "--seed", str(seed), "--duration", str(args.duration), "--sensors", "none", "-q",
-                                "-o", str(log)], check=True)
-                csv = log.with_suffix(".csv")
-                subprocess.run(["mip", "score", str(log), "-o", str(csv)], check=True, capture_output=True)
-                row = pd.read_csv(csv).iloc[0].to_dict()
-                row.update(speed=speed, distracted=distracted_in_contact(log))
+                row = run_episode(scen, seed, args.out, [f"speed={speed}"], args.duration, policy="straight",
+                                  tag=f"_v{speed:g}")
+                row.update(speed=speed, distracted=distracted_in_contact(args.out / row["log"]))
                 rows.append(row)
     table = pd.DataFrame(rows)
     table.to_csv(args.out / "episodes.csv", index=False)
