@@ -83,11 +83,17 @@ def test_passive_safety_ignores_contacts_while_stopped_or_receding():
     ram = cm.rollout_to_targets(state=state, robot=UNICYCLE, targets=np.array([[2.0, 2.0]]), config=CFG)
     side = cm.rollout_to_targets(state=state, robot=UNICYCLE, targets=np.array([[4.0, -2.0]]), config=CFG)
     c = cm.CandidateSet.concatenate([stop, ram, side])
-    ok = safety.passive_safe(cands=c, robot=UNICYCLE, config=SafetyConfig(mode="samples"), nid=nid, static_map=None)
+    two_seconds = dict(safe_fraction=0.5)  # a 2 s safe zone: the ram reaches the person before braking ends
+    ok = safety.passive_safe(cands=c, robot=UNICYCLE, config=SafetyConfig(mode="samples", **two_seconds), nid=nid,
+                             static_map=None)
     assert ok.tolist() == [True, False, True]
-    reach = safety.passive_safe(cands=c, robot=UNICYCLE, config=SafetyConfig(mode="reachable"), nid=nid,
-                                static_map=None)
+    reach = safety.passive_safe(cands=c, robot=UNICYCLE, config=SafetyConfig(mode="reachable", **two_seconds),
+                                nid=nid, static_map=None)
     assert reach[0] and not reach[1]
+    # With the default 1 s safe zone the same ram is still passively safe now: braking from the end
+    # of its first second stops the robot about 1.3 m short of the contact, which a later cycle must then avoid.
+    assert safety.passive_safe(cands=c, robot=UNICYCLE, config=SafetyConfig(mode="samples"), nid=nid,
+                               static_map=None).tolist() == [True, True, True]
     assert (reach <= ok).all()  # the reachable set is the stricter test
     mean = safety.passive_safe(cands=c, robot=UNICYCLE, config=SafetyConfig(mode="mean"), nid=nid, static_map=None)
     assert (ok <= mean).all()  # the means alone are the most lenient test

@@ -126,7 +126,8 @@ def test_creeping_toward_an_aware_walker_is_passively_safe_but_not_toward_an_una
     assert c.v[0].max() <= 0.31 and c.v[1].max() > 1.0
 
     def verdict(aware, creep=0.4):
-        return safety.passive_safe(cands=c, robot=UNICYCLE, config=SafetyConfig(aware_creep_speed=creep), nid=nid,
+        return safety.passive_safe(cands=c, robot=UNICYCLE, config=SafetyConfig(aware_creep_speed=creep, safe_fraction=0.5),
+                                   nid=nid,
                                    static_map=None, aware=np.array([aware])).tolist()
 
     assert verdict(True) == [True, False]
@@ -191,6 +192,18 @@ def test_cycle_diagnosis_categories():
     r = classify_cycle(table([stop[:3] + (False,) + stop[4:]]), **where)
     assert r["category"] == "fallback" and np.isnan(r["survivor_advance"]) and r["best_advance"] == pytest.approx(0.0)
     assert classify_cycle(table([stop, back]), **where)["category"] == "no forward candidate"
+    # Which check removed the fast candidates (an advance of 2 m, above the 1.6 m default): none
+    # passed passive safety; one passed it and the post-check removed it; one survived both; one
+    # ran into a wall (not counted as fast).
+    r = classify_cycle(table([stop, back, ahead("passive_safety", 5.0)]), **where)
+    assert (r["fast_passive"], r["fast_survives"]) == (False, False)
+    r = classify_cycle(table([stop, back, ahead("passive_safety", 5.0), ahead("post_check", 5.0)]), **where)
+    assert (r["fast_passive"], r["fast_survives"]) == (True, False)
+    r = classify_cycle(table([stop, back, ahead("post_check", 5.0), ahead("", 26.0)]), **where)
+    assert (r["fast_passive"], r["fast_survives"]) == (True, True)
+    r = classify_cycle(table([stop, back, ahead("static", 5.0)]), **where)
+    assert (r["fast_passive"], r["fast_survives"]) == (False, False)
+    assert classify_cycle(table([stop, back, ahead("", 26.0)]), **where, fast=2.5)["fast_survives"] is False
 
 
 def test_oncoming_exposure_counts_the_people_who_would_walk_into_a_standing_robot():
@@ -266,7 +279,7 @@ def test_creeping_toward_an_unaware_walker_only_when_it_can_be_at_rest_before_th
         crowd = Crowd(ids=[1], positions=[[x0, 0.0]], velocities=[[-1.2, 0.0]])
         nid = sample_nid(crowd=crowd, times=0.1 * np.arange(1, 41), config=NIDConfig(m=4),
                          rng=np.random.default_rng(0))
-        cfg = SafetyConfig(unaware_creep_speed=creep, unaware_creep_after=1.0)
+        cfg = SafetyConfig(unaware_creep_speed=creep, unaware_creep_after=1.0, safe_fraction=0.5)
         return safety.passive_safe(cands=c, robot=UNICYCLE, config=cfg, nid=nid, static_map=None,
                                    aware=np.array([False])).tolist()
 

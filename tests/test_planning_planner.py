@@ -91,10 +91,12 @@ def test_gap_too_narrow_for_passive_safety_has_no_surviving_candidate():
     ok = (d_open.candidates.dropped == "").to_numpy()
     assert _crosses_x(d_open.candidate_xy[ok], 2.2).any()  # the opening is passable when empty
     # Two people stand in the opening, 1.2 m apart (0.7 m between them, the robot is 0.78 m wide),
-    # looking away (unaware: they will not make room). Paths that reach them within the safe zone
-    # fail passive safety; slower ones, reaching them later, fail the post-check.
+    # looking away (unaware: they will not make room). With a 2 s safe zone and the post-check over
+    # the whole horizon, paths that reach them within the safe zone fail passive safety and slower
+    # ones, reaching them later, fail the post-check.
     crowd = _crowd([[2.0, 0.6], [2.0, -0.6]], [[0.0, 0.0], [0.0, 0.0]], aware=[False, False])
-    d = Planner(NO_FDP, UNICYCLE).plan(_obs(crowd, static_map=smap, goal=(8.0, 0.0), v=1.0))
+    whole = replace(NO_FDP, safety=replace(NO_FDP.safety, safe_fraction=0.5, post_check_horizon=4.0))
+    d = Planner(whole, UNICYCLE).plan(_obs(crowd, static_map=smap, goal=(8.0, 0.0), v=1.0))
     ok = (d.candidates.dropped == "").to_numpy()
     assert ok.any()
     assert not _crosses_x(d.candidate_xy[ok], 2.0).any()
@@ -102,10 +104,37 @@ def test_gap_too_narrow_for_passive_safety_has_no_surviving_candidate():
     assert through.any() and (d.candidates.dropped[through] == "passive_safety").any()
     assert d.candidates.dropped[through].isin(["passive_safety", "post_check"]).all()
     for mode in ("samples", "reachable"):  # the stricter modes drop them all before IDP
-        strict = replace(NO_FDP, safety=replace(NO_FDP.safety, mode=mode))
+        strict = replace(whole, safety=replace(whole.safety, mode=mode))
         d = Planner(strict, UNICYCLE).plan(_obs(crowd, static_map=smap, goal=(8.0, 0.0), v=1.0))
         through = _crosses_x(d.candidate_xy, 2.2) & d.candidates.static_ok.to_numpy()
         assert (d.candidates.dropped[through] == "passive_safety").all()
+
+
+def test_replanning_robot_stops_before_a_gap_too_narrow_and_never_enters_it():
+    # The default checks cover the first second and the braking after it, so a path through the
+    # gap above may survive one cycle; under replanning (the chosen plan followed for 0.1 s, then
+    # planned again) the robot must still never come within the collision distance of the two
+    # people while moving, and never enter the opening.
+    walls = [np.array([[1.9, 0.85], [2.1, 0.85], [2.1, 10], [1.9, 10]]),
+             np.array([[1.9, -0.85], [2.1, -0.85], [2.1, -10], [1.9, -10]])]
+    smap = StaticMap.from_polygons(walls, bounds=(-4, -11, 12, 11), resolution=0.05)
+    people = np.array([[2.0, 0.6], [2.0, -0.6]])
+    crowd = _crowd(people, [[0.0, 0.0], [0.0, 0.0]], aware=[False, False])
+    planner = Planner(NO_FDP, UNICYCLE)
+    state = RobotState(t=0.0, x=0.0, y=0.0, theta=0.0, v=1.0)
+    closest, furthest = np.inf, -np.inf
+    for _ in range(60):
+        d = planner.plan(Observation(time=state.t, robot=state, robot_model=UNICYCLE, goal=np.array([8.0, 0.0]),
+                                     crowd=crowd, static_map=smap))
+        traj = d.trajectory
+        state = RobotState(t=float(traj.t[1]), x=float(traj.xy[1, 0]), y=float(traj.xy[1, 1]),
+                           theta=float(traj.theta[1]), v=float(traj.v[1]))
+        gap = float(np.linalg.norm(people - [state.x, state.y], axis=1).min())
+        furthest = max(furthest, state.x)
+        if abs(state.v) > 1e-3:
+            closest = min(closest, gap)
+    assert closest > UNICYCLE.collision_distance  # never moving inside the collision distance
+    assert furthest < 1.9 - UNICYCLE.radius  # its centre stays in front of the wall line
 
 
 def test_static_prefilter_drops_candidates_into_walls():

@@ -62,7 +62,10 @@ def test_noise_is_not_a_reaction_but_a_sidestep_through_it_is():
 def _head_on_planner(evidence: str):
     # A walker 3.5 m ahead walking straight at the robot at 1.2 m/s, facing it (judged aware by the
     # heading test): contact in about 1.4 s if the robot stood; the robot heads for a goal behind them.
-    cfg = PlannerConfig(safety=SafetyConfig(creep_evidence=evidence, aware_creep_speed=0.8))
+    # The post-check over the whole horizon (4 s) and a 2 s safe zone, so that the creep rules alone
+    # decide how fast the robot may drive at the walker.
+    cfg = PlannerConfig(safety=SafetyConfig(creep_evidence=evidence, aware_creep_speed=0.8, safe_fraction=0.5,
+                                            post_check_horizon=4.0))
     planner = Planner(cfg)
     crowd = Crowd(ids=np.array([3]), positions=np.array([[3.5, 0.0]]), velocities=np.array([[-1.2, 0.0]]),
                   aware=np.array([True]))

@@ -108,10 +108,10 @@ def test_compiled_and_numpy_contact_rules_agree(monkeypatch):
                               config=CandidateConfig())
     crowd = Crowd(ids=np.arange(6), positions=rng.uniform(-4, 4, (6, 2)), velocities=rng.uniform(-1.5, 1.5, (6, 2)))
     nid = sample_nid(crowd=crowd, times=0.1 * np.arange(1, 41), config=NIDConfig(m=8), rng=np.random.default_rng(0))
-    compiled = safety.passive_safe(cands=c, robot=UNICYCLE, config=SafetyConfig(mode="samples"), nid=nid,
+    compiled = safety.passive_safe(cands=c, robot=UNICYCLE, config=SafetyConfig(mode="samples", safe_fraction=0.5), nid=nid,
                                    static_map=None)
     monkeypatch.setattr(safety, "_numba", None)
-    plain = safety.passive_safe(cands=c, robot=UNICYCLE, config=SafetyConfig(mode="samples"), nid=nid,
+    plain = safety.passive_safe(cands=c, robot=UNICYCLE, config=SafetyConfig(mode="samples", safe_fraction=0.5), nid=nid,
                                 static_map=None)
     assert 0 < compiled.sum() < len(compiled)
     assert (compiled == plain).all()

@@ -249,6 +249,12 @@ class SafetyConfig:
     the older half's), for ``reaction_memory`` s after
     (:class:`mipcli.planning.reaction.ReactionMemory`; standing people keep their flag), so a
     walker who faces the robot but keeps a straight course at it meets it at rest.
+    The safe zone is 1 s (``safe_fraction`` 0.25 of the 4 s horizon, not the notes' first half) and
+    the post-check covers the same second (``post_check_horizon``): beyond it the braking branches
+    answer for the candidate and the plan is remade every 0.1 s. Over the whole horizon, the
+    post-check asked the robot never to meet an unreacting walker's path while moving in 4 s,
+    which against a stream left no survivor faster than the creep (docs/method.md, "The
+    post-check's horizon was the cap").
     The default is ``"mean"``, not the notes' ``"samples"``: with every sample, a robot among
     walkers 1 m away in a 3 m corridor has no passively safe candidate at all and never moves
     (docs/method.md, "Passive safety").
@@ -256,7 +262,7 @@ class SafetyConfig:
 
     passive: bool = True
     mode: Literal["samples", "mean", "reachable"] = "mean"
-    safe_fraction: float = 0.5
+    safe_fraction: float = 0.25
     braking_branches: int = 5
     reach_speed: float = 1.5
     aware_creep_speed: float = 0.4
@@ -269,7 +275,7 @@ class SafetyConfig:
     reaction_memory: float = 3.0
     static_margin: float = 0.05
     post_check: bool = True
-    post_check_horizon: float = 4.0
+    post_check_horizon: float = 1.0
     post_check_reference: Literal["absent", "tid"] = "absent"
     post_check_closing: bool = True
     prefer_no_contact: bool = True

@@ -20,6 +20,10 @@ says why the robot did or did not head for the goal. The advance of a candidate 
 Beside the category, ``best_advance`` and ``survivor_advance`` are the largest advance of any
 candidate and of any survivor (NaN when none survived): against a stream the first is what the
 robot could drive and the second what the safety layer lets it, so their gap is the cap.
+Which check makes it: for the *fast* candidates (an advance of at least ``fast`` m, 1.6 m = 0.4
+m/s over 4 s by default, and clear of the walls), ``fast_passive`` says whether some fast one
+passed passive safety and ``fast_survives`` whether some fast one passed every check (so
+``fast_passive and not fast_survives`` is a cycle in which the post-check removed them).
 """
 
 from __future__ import annotations
@@ -33,12 +37,13 @@ from mipcli.planning.config import PlannerConfig
 
 
 def classify_cycle(table: pd.DataFrame, *, position: np.ndarray, goal: np.ndarray,
-                   config: PlannerConfig | None = None, forward: float = 0.3) -> dict:
+                   config: PlannerConfig | None = None, forward: float = 0.3, fast: float = 1.6) -> dict:
     """One cycle's diagnosis: ``category``, ``reason`` (drop reason, or ""), ``term`` (losing
     cost term, or ""), ``advance`` (m, of the chosen candidate; 0 on a fallback),
     ``retreat`` (the choice is a retreat), ``stop_unsafe`` (the stop failed passive safety),
     ``best_advance`` and ``survivor_advance`` (m, the largest advance of all candidates and of
-    the survivors)."""
+    the survivors), ``fast_passive`` and ``fast_survives`` (some candidate advancing ``fast`` m or
+    more and clear of the walls passed passive safety / every check; both False without one)."""
     cfg = config or PlannerConfig()
     goal = np.asarray(goal, dtype=float)[:2]
     d_now = float(np.linalg.norm(np.asarray(position, dtype=float)[:2] - goal))
@@ -51,6 +56,8 @@ def classify_cycle(table: pd.DataFrame, *, position: np.ndarray, goal: np.ndarra
                stop_unsafe=bool((stop & (dropped == "passive_safety")).any()),
                best_advance=float(advance.max()) if advance.size else float("nan"),
                survivor_advance=float(advance[ok].max()) if ok.any() else float("nan"))
+    quick = (advance >= fast) & (dropped != "static")
+    out.update(fast_passive=bool((quick & (dropped != "passive_safety")).any()), fast_survives=bool((quick & ok).any()))
     chosen = np.flatnonzero(table.chosen.to_numpy())
     if chosen.size == 0:
         return dict(out, category="fallback")

@@ -87,15 +87,20 @@ def scenario_of(log: Path) -> str:
 
 def caps_table(cycles: pd.DataFrame, horizon: float = 4.0, creep: float = 0.4) -> str:
     """Per scenario: medians of the three advances (m over the horizon) and how often the best
-    survivor is no faster than ``creep`` m/s (the aware creep speed)."""
+    survivor is no faster than ``creep`` m/s (the aware creep speed), and in how many cycles some
+    candidate at least that fast and clear of the walls passed passive safety, and every check
+    (``classify_cycle``'s ``fast_passive`` / ``fast_survives`` at its default 1.6 m)."""
     lines = [f"| scenario | logs | cycles | best candidate m / {horizon:g} s | best survivor | chosen | "
              f"cycles whose best survivor gains < {creep * horizon:g} m ({creep:g} m/s) % | "
-             "chosen 0.5 m or more short of the best survivor % |", "|" + " --- |" * 8]
+             "chosen 0.5 m or more short of the best survivor % | "
+             f"some candidate gaining >= {creep * horizon:g} m passes passive safety % | ... and the post-check too % |",
+             "|" + " --- |" * 10]
     for scen, g in cycles.groupby("scenario", sort=True):
         surv = g.survivor_advance.fillna(-np.inf)
         lines.append(f"| {scen} | {g.log.nunique()} | {len(g)} | {g.best_advance.median():.2f} | "
                      f"{g.survivor_advance.median():.2f} | {g.advance.median():.2f} | "
-                     f"{100 * (surv < creep * horizon).mean():.0f} | {100 * (g.advance < surv - 0.5).mean():.0f} |")
+                     f"{100 * (surv < creep * horizon).mean():.0f} | {100 * (g.advance < surv - 0.5).mean():.0f} | "
+                     f"{100 * g.fast_passive.mean():.0f} | {100 * g.fast_survives.mean():.0f} |")
     return "\n".join(lines) + "\n"
 
 
