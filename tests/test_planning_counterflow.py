@@ -204,6 +204,12 @@ def test_cycle_diagnosis_categories():
     r = classify_cycle(table([stop, back, ahead("static", 5.0)]), **where)
     assert (r["fast_passive"], r["fast_survives"]) == (False, False)
     assert classify_cycle(table([stop, back, ahead("", 26.0)]), **where, fast=2.5)["fast_survives"] is False
+    # Why the fastest survivor lost when the choice is 0.5 m or more behind it: IDP, the
+    # no-contact preference (a lower effective cost, not taken), or nothing to explain.
+    assert classify_cycle(table([stop, back, ahead("", 26.0, idp=3.0)]), **where)["survivor_term"] == "idp"
+    assert classify_cycle(table([stop, back, ahead("", 12.0)]), **where)["survivor_term"] == "no-contact preference"
+    assert classify_cycle(table([stop, back[:3] + (False,) + back[4:], ahead("", 5.0, chosen=True)]),
+                          **where)["survivor_term"] == ""
 
 
 def test_oncoming_exposure_counts_the_people_who_would_walk_into_a_standing_robot():

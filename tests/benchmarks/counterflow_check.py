@@ -85,6 +85,11 @@ def scenario_of(log: Path) -> str:
     raise SystemExit(f"{log}: no /sim/outcome, so no scenario to take the goal from")
 
 
+def _shares(terms: pd.Series) -> str:
+    terms = terms[terms != ""]
+    return ", ".join(f"{k} {v:.0f}" for k, v in (terms.value_counts(normalize=True) * 100).items()) or "-"
+
+
 def caps_table(cycles: pd.DataFrame, horizon: float = 4.0, creep: float = 0.4) -> str:
     """Per scenario: medians of the three advances (m over the horizon) and how often the best
     survivor is no faster than ``creep`` m/s (the aware creep speed), and in how many cycles some
@@ -93,14 +98,15 @@ def caps_table(cycles: pd.DataFrame, horizon: float = 4.0, creep: float = 0.4) -
     lines = [f"| scenario | logs | cycles | best candidate m / {horizon:g} s | best survivor | chosen | "
              f"cycles whose best survivor gains < {creep * horizon:g} m ({creep:g} m/s) % | "
              "chosen 0.5 m or more short of the best survivor % | "
-             f"some candidate gaining >= {creep * horizon:g} m passes passive safety % | ... and the post-check too % |",
-             "|" + " --- |" * 10]
+             f"some candidate gaining >= {creep * horizon:g} m passes passive safety % | ... and the post-check too % | "
+             "why the fastest survivor lost, when 0.5 m ahead of the choice (% of those cycles) |",
+             "|" + " --- |" * 11]
     for scen, g in cycles.groupby("scenario", sort=True):
         surv = g.survivor_advance.fillna(-np.inf)
         lines.append(f"| {scen} | {g.log.nunique()} | {len(g)} | {g.best_advance.median():.2f} | "
                      f"{g.survivor_advance.median():.2f} | {g.advance.median():.2f} | "
                      f"{100 * (surv < creep * horizon).mean():.0f} | {100 * (g.advance < surv - 0.5).mean():.0f} | "
-                     f"{100 * g.fast_passive.mean():.0f} | {100 * g.fast_survives.mean():.0f} |")
+                     f"{100 * g.fast_passive.mean():.0f} | {100 * g.fast_survives.mean():.0f} | {_shares(g.survivor_term)} |")
     return "\n".join(lines) + "\n"
 
 
