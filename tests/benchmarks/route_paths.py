@@ -1,6 +1,8 @@
-"""Robot paths over the scenario's map, two runs of ``counterflow_check.py`` overlaid (red: the first,
-green: the second; a dot at each episode's end), from their ``cycles.csv``. Used for the figure
-of docs/method.md, "Following the map's route":
+"""Robot paths over the scenario's map, two runs overlaid (red: the first, green: the second; a dot
+at each episode's end). A run is a ``counterflow_check.py`` folder (its ``cycles.csv``) or a
+``mip bench`` folder (the ``/odom`` of its ``episodes/<scenario>/mip/ep*.mcap``). Used for the
+figures of docs/method.md, "Following the map's route", and docs/benchmark.md, "The 1 s safe zone
+and post-check":
 
     python tests/benchmarks/route_paths.py BEFORE_DIR AFTER_DIR docs/img/route_guide_paths.png BA-UT,BA-DT
 """
@@ -8,14 +10,32 @@ of docs/method.md, "Following the map's route":
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from mipcli.sim.scenario import load_scenario  # noqa: E402
+
+
+def run_paths(run: Path, scenario: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(x, y) of each episode of ``scenario`` in ``run``, in episode (or seed) order."""
+    if (run / "episodes").is_dir():
+        from mipcli.log import open_log
+
+        paths = []
+        for log in sorted((run / "episodes" / scenario / "mip").glob("ep*.mcap")):
+            with open_log(str(log)) as reader:
+                xy = np.array([[o.pose.pose.position.x, o.pose.pose.position.y]
+                               for o in (m.decode() for m in reader.messages(topics=["/odom"]))])
+            paths.append((xy[:, 0], xy[:, 1]))
+        return paths
+    frame = pd.read_csv(run / "cycles.csv")
+    return [(g.x.to_numpy(), g.y.to_numpy()) for _, g in frame[frame.scenario == scenario].groupby("seed")]
 
 
 def main(argv=None) -> int:
@@ -26,19 +46,21 @@ def main(argv=None) -> int:
     ap.add_argument("scenarios", help="comma-separated, e.g. BA-UT,BA-DT")
     args = ap.parse_args(argv)
     scen = args.scenarios.split(",")
-    b, a = pd.read_csv(f"{args.before}/cycles.csv"), pd.read_csv(f"{args.after}/cycles.csv")
     fig, axes = plt.subplots(1, len(scen), figsize=(6.0 * len(scen), 3.0), squeeze=False)
     for ax, s in zip(axes[0], scen):
         sc = load_scenario(s)
         for poly in sc.obstacles:
             ax.fill(*zip(*poly), color="0.6")
-        for frame, colour, label in ((b, "tab:red", "before"), (a, "tab:green", "after")):
-            for i, (_, g) in enumerate(frame[frame.scenario == s].groupby("seed")):
-                ax.plot(g.x, g.y, color=colour, lw=1.2, alpha=0.8, label=label if i == 0 else None)
-                ax.plot(g.x.iloc[-1], g.y.iloc[-1], "o", color=colour, ms=3)
+        counts = []
+        for run, colour, label in ((Path(args.before), "tab:red", "before"), (Path(args.after), "tab:green", "after")):
+            paths = run_paths(run, s)
+            counts.append(len(paths))
+            for i, (x, y) in enumerate(paths):
+                ax.plot(x, y, color=colour, lw=1.2, alpha=0.8, label=label if i == 0 else None)
+                ax.plot(x[-1], y[-1], "o", color=colour, ms=3)
         ax.plot(*sc.robot_start[:2], "k^")
         ax.plot(*sc.robot_goal[:2], "k*", ms=10)
-        ax.set_title(f"{s}, 30 s, seeds {sorted(set(a[a.scenario == s].seed))}")
+        ax.set_title(f"{s}, episodes: {counts[0]} before, {counts[1]} after")
         ax.set_aspect("equal")
         x0, y0, x1, y1 = sc.bounds  # the whole area: nothing clipped
         ax.set_xlim(x0, x1)
