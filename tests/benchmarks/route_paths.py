@@ -26,13 +26,13 @@ def run_paths(run: Path, scenario: str) -> list[tuple[np.ndarray, np.ndarray]]:
     """(x, y) of each episode of ``scenario`` in ``run``, in episode (or seed) order."""
     if (run / "episodes").is_dir():
         from mipcli.log import open_log
+        from mipcli.log.codecs.episode import read_episode
 
         paths = []
         for log in sorted((run / "episodes" / scenario / "mip").glob("ep*.mcap")):
             with open_log(str(log)) as reader:
-                xy = np.array([[o.pose.pose.position.x, o.pose.pose.position.y]
-                               for o in (m.decode() for m in reader.messages(topics=["/odom"]))])
-            paths.append((xy[:, 0], xy[:, 1]))
+                robot = read_episode(reader).episode.robot
+            paths.append((robot.x, robot.y))
         return paths
     frame = pd.read_csv(run / "cycles.csv")
     return [(g.x.to_numpy(), g.y.to_numpy()) for _, g in frame[frame.scenario == scenario].groupby("seed")]
