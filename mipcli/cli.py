@@ -256,11 +256,9 @@ def main(argv: list[str] | None = None) -> int:
         typer.echo("mip: aborted", err=True)
         return 1
     except KeyboardInterrupt:
-        typer.echo("mip: interrupted; unfinished outputs were discarded, existing ones kept", err=True)
-        return 130
+        return _interrupted(KeyboardInterrupt())
     except Terminated:
-        typer.echo("mip: terminated (SIGTERM); unfinished outputs were discarded, existing ones kept", err=True)
-        return 143
+        return _interrupted(Terminated())
     except BrokenPipeError:
         # A downstream reader (head, a failed stage) closed the pipe; not our error to report.
         _quiet_stdout()
@@ -274,6 +272,9 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_OUTPUT
         return _internal(exc)
     except Exception as exc:  # noqa: BLE001 - the last line of defence for a user-facing tool
+        signal_exc = _signal_cause(exc)
+        if signal_exc is not None:
+            return _interrupted(signal_exc)
         return _internal(exc)
     finally:
         if previous_term is not None:
@@ -294,6 +295,27 @@ def _printable(text: str) -> str:
     """One line of printable text: control bytes of a corrupt file escaped, newlines joined."""
     text = " ".join(str(text).splitlines())
     return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in text)
+
+
+def _interrupted(exc: BaseException) -> int:
+    if isinstance(exc, Terminated):
+        typer.echo("mip: terminated (SIGTERM); unfinished outputs were discarded, existing ones kept", err=True)
+        return 143
+    typer.echo("mip: interrupted; unfinished outputs were discarded, existing ones kept", err=True)
+    return 130
+
+
+def _signal_cause(exc: BaseException) -> BaseException | None:
+    """The Ctrl-C or SIGTERM behind ``exc``, if any. A signal handler that raises while compiled
+    code (numba's dispatcher, a C extension) is on the stack surfaces as that code's SystemError
+    "returned a result with an exception set", with the signal's exception as its cause."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, (KeyboardInterrupt, Terminated)):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 def _internal(exc: BaseException) -> int:

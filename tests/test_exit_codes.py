@@ -98,3 +98,19 @@ def test_each_row_of_the_table(code, tmp_path, monkeypatch, capsys):
         assert err.count("\n") == 1 and err.startswith("mip: "), err
     if code == 141:
         assert err == ""
+
+
+@pytest.mark.parametrize("signal_exc, code", [(Terminated(), 143), (KeyboardInterrupt(), 130)])
+def test_a_signal_raised_inside_compiled_code_is_reported_as_the_signal(signal_exc, code, tmp_path, monkeypatch,
+                                                                         capsys):
+    """SIGTERM arriving while numba's dispatcher runs reaches the CLI as a SystemError whose cause
+    is the handler's exception (seen on a stopped `mip bench`); it must read as the signal, not
+    as an internal error."""
+    monkeypatch.delenv("MIP_DEBUG", raising=False)
+    wrapped = SystemError("CPUDispatcher(<function kernel>) returned a result with an exception set")
+    wrapped.__cause__ = signal_exc
+    _raise_in_open(monkeypatch, wrapped)
+    assert main(["info", str(FIXTURE)]) == code
+    err = capsys.readouterr().err
+    assert "internal error" not in err and err.count("\n") == 1
+    assert ("terminated (SIGTERM)" if code == 143 else "interrupted") in err
