@@ -27,6 +27,22 @@ def test_bench_runs_scores_and_resumes(tmp_path):
     pd.testing.assert_frame_equal(pd.read_csv(out / "scores.csv"), table)
 
 
+def test_each_episode_log_records_the_settings_that_made_it(tmp_path):
+    from mipcli.log import open_log
+
+    out = tmp_path / "b"
+    args = ["bench", "-o", str(out), "--scenarios", "OPEN-LOW-DT", "--policies", "mip", "--episodes", "1",
+            "--duration", "0.5", "--workers", "1", "--no-report", "--quiet",
+            "--set", "policy.mip.planner.safety.contact_horizon=1.25", "--set", "sim.observation.position_noise=0.02"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    with open_log(str(out / "episodes" / "OPEN-LOW-DT" / "mip" / "ep000.mcap")) as log:
+        params = log.provenance[-1]["params"]
+    assert params["policy_config"]["planner"]["safety"]["contact_horizon"] == 1.25
+    assert params["sim"]["observation"]["position_noise"] == 0.02
+    assert params["robot"]["radius"] > 0 and params["duration"] == 0.5
+
+
 def test_bench_rejects_unknown_names_before_running(tmp_path, capsys):
     out = str(tmp_path / "b")
     assert main(["bench", "-o", out, "--scenarios", "NOPE", "--policies", "straight", "--quiet"]) == EXIT_CONFIG

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from mipcli.bench.grid import EpisodeSpec
-from mipcli.config import build, section
+from mipcli.config import build, section, to_table
 from mipcli.errors import ConfigError
 
 # The paper's ablation: a horizon of 0 s means the FDP-only planner (no IDP).
@@ -76,7 +76,12 @@ def run_spec(spec: EpisodeSpec, outdir: str, config: dict) -> dict[str, Any]:
     )
     path = Path(outdir) / spec.relative_path()
     path.parent.mkdir(parents=True, exist_ok=True)
-    record = {**spec.as_row(), "policy_run": policy, "overrides": [list(o) for o in spec.overrides]}
+    # Everything that decided the episode, as `mip simulate` records it: a log must say which
+    # settings (--config, --set, the sweep) produced it without the grid's command line.
+    record = {**spec.as_row(), "policy_run": policy, "overrides": [list(o) for o in spec.overrides],
+              "policy_config": policy_cfg, "robot": to_table(model), "sim": to_table(params),
+              "sensors": list(sensors), "counterfactual": bool(bench.get("counterfactual", True)),
+              "duration": bench.get("duration")}
     with LogWriter(str(path), command="bench", params=record, argv=["mip", "bench"]) as writer:
         write_episode(episode, writer, sensors=sensors)
     metrics_table = dict(section(cfg, "metrics"))
