@@ -317,3 +317,69 @@ def test_creep_candidates_hold_their_speed_along_the_line_and_the_wall():
                                        config=CandidateConfig(creep_speeds=()), static_map=smap)
         holds = (np.abs(plain.v[:, 1:-1] - 0.15) < 0.05).all(axis=1)
         assert not holds.any()  # no such creep without them
+
+
+def test_wall_offset_is_the_mean_distance_beyond_the_lane_at_the_wall_saturated_in_the_open():
+    from mipcli.planning.safety import wall_offset
+
+    corridor = _corridor()  # walls at y <= 0 and y >= 3
+    xs = np.linspace(10.0, 14.0, 9)
+    paths = np.stack([np.column_stack([xs, np.full(9, y)]) for y in (1.5, 0.54, 0.3, 1.0)])
+    off = wall_offset(paths, corridor, lane=0.54, reach=2.0)
+    np.testing.assert_allclose(off, [0.96, 0.0, 0.0, 0.46], atol=0.06)  # the map's 0.1 m cells
+    hall = StaticMap.from_polygons([np.array([[-2, -0.5], [40, -0.5], [40, 0.0], [-2, 0.0]])],
+                                   bounds=(-2, -1, 40, 12), resolution=0.1)
+    far = np.stack([np.column_stack([xs, np.full(9, y)]) for y in (3.0, 6.0, 9.0)])
+    np.testing.assert_allclose(wall_offset(far, hall, lane=0.54, reach=2.0), 1.46)  # all alike
+    assert (wall_offset(paths, None, lane=0.54, reach=2.0) == 0.0).all()
+
+
+def test_a_stream_is_people_ahead_walking_at_the_robot():
+    from mipcli.planning.safety import oncoming_stream
+
+    ahead = np.array([[2.0, 0.0], [3.0, 0.5], [4.0, -0.5]])
+    at_robot = np.tile([-1.0, 0.0], (3, 1))
+    kw = dict(position=np.zeros(2), travel=np.array([1.0, 0.0]), radius=6.0, min_speed=0.3, min_people=3)
+    assert oncoming_stream(positions=ahead, velocities=at_robot, **kw)
+    assert not oncoming_stream(positions=ahead, velocities=-at_robot, **kw)  # walking with it
+    assert not oncoming_stream(positions=-ahead, velocities=at_robot, **kw)  # behind it
+    assert not oncoming_stream(positions=ahead[:2], velocities=at_robot[:2], **kw)  # two are not a stream
+    assert not oncoming_stream(positions=ahead * 3, velocities=at_robot, **kw)  # beyond the radius
+
+
+def _wide_stream(first=36.0, lanes=(0.6, 1.4, 2.4), gap=2.5, n=6, speed=1.2):
+    """A stream over the corridor's whole width walking +x at the robot: no lane is free."""
+    pos = np.array([[first - i * gap - 0.7 * j, y] for j, y in enumerate(lanes) for i in range(n)])
+    return Crowd(ids=np.arange(len(pos)), positions=pos, velocities=np.tile([speed, 0.0], (len(pos), 1)),
+                 aware=np.ones(len(pos), dtype=bool))
+
+
+def test_against_a_stream_over_the_whole_width_the_robot_keeps_to_a_wall():
+    # The stream fills the 3 m corridor in three lanes, the first walkers 4.6-6 m ahead of the
+    # robot in its middle: without the term the cheapest survivor ends 1.1 m from the wall,
+    # where people pass on both sides; with it the robot ends in the lane at the wall (0.7 m).
+    # With the same people walking its way the term is off.
+    from mipcli.planning.config import planner_config
+
+    crowd = _wide_stream()
+    obs = _obs(crowd, v=0.0, theta=np.pi, x=30.0, static_map=_corridor())
+    ends = {}
+    for w in (0.0, 2.0):
+        d = Planner(planner_config({"w_stream_wall": w}), UNICYCLE).plan(obs)
+        assert not d.fallback
+        ends[w] = d.trajectory.xy[-1]
+        if w:
+            chosen = d.candidates[d.candidates.chosen].iloc[0]
+            assert chosen.cost == pytest.approx(5 * chosen.idp + chosen.fdp + 2 * chosen.lost_progress
+                                                + 0.05 * chosen.effort + w * chosen.wall_offset)
+    to_wall = {w: min(e[1], 3.0 - e[1]) for w, e in ends.items()}
+    assert to_wall[0.0] > 1.0  # the middle metre
+    assert to_wall[2.0] < 0.8  # the lane at a wall
+    assert ends[2.0][0] < 30.0  # still toward the goal
+    along = Crowd(ids=crowd.ids, positions=crowd.positions - [12.0, 0.0], velocities=-crowd.velocities,
+                  aware=crowd.aware)
+    d = Planner(planner_config({"w_stream_wall": 2.0}), UNICYCLE).plan(_obs(along, v=0.0, theta=np.pi, x=30.0,
+                                                                             static_map=_corridor()))
+    assert (d.candidates.wall_offset == 0.0).all()
+    with pytest.raises(ValueError, match="w_stream_wall"):
+        PlannerConfig(w_stream_wall=-1.0)

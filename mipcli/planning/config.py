@@ -242,6 +242,12 @@ class SafetyConfig:
     faster than ``exposure_min_speed`` m/s whose constant-velocity paths pass a candidate's end
     point within ``exposure_window`` s, each counted 1 within the collision distance and falling
     to 0 at ``exposure_band`` m beyond it (where a robot that must wait would be walked into).
+    Keeping to the wall against a stream (weighted by ``PlannerConfig.w_stream_wall``): when at
+    least ``stream_min_people`` people within ``stream_radius`` m ahead walk against the robot's
+    direction faster than ``exposure_min_speed`` m/s (:func:`mipcli.planning.safety.oncoming_stream`),
+    a candidate costs its mean distance beyond the lane at the wall (the wall lanes' distance,
+    robot radius + ``candidates.wall_clearance``), saturated at ``stream_wall_reach`` m from the
+    wall (:func:`mipcli.planning.safety.wall_offset`).
     ``creep_evidence`` says who counts as aware for those creep rules: ``"heading"`` (default:
     the planner's awareness flags, the body-heading test) or ``"reaction"``: only those flagged
     aware who have also been seen raising their minimal predicted distance to the robot by
@@ -284,6 +290,9 @@ class SafetyConfig:
     exposure_band: float = 0.5
     exposure_window: float = 6.0
     exposure_min_speed: float = 0.3
+    stream_radius: float = 6.0
+    stream_min_people: int = 3
+    stream_wall_reach: float = 2.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -331,7 +340,10 @@ class PlannerConfig:
     cost adds w_exposure * exposure_k, the soft count of oncoming people whose unreacting paths
     sweep candidate k's end point (:func:`mipcli.planning.safety.oncoming_exposure`, the
     ``exposure_*`` fields of ``[planner.safety]``): where the robot has to wait, it waits out of
-    the stream (docs/method.md, "Progress against a flow: diagnosis"). ``rate`` Hz is the
+    the stream (docs/method.md, "Progress against a flow: diagnosis"). With ``w_stream_wall`` > 0
+    and an oncoming stream ahead, it adds w_stream_wall * wall_offset_k (m), the candidate's mean
+    distance beyond the lane at the wall (``stream_*`` fields of ``[planner.safety]``): against a
+    stream the robot keeps to a wall, where people pass it on one side. ``rate`` Hz is the
     planning rate of ``mip plan``; ``seed`` seeds the NID sampling.
     """
 
@@ -341,6 +353,7 @@ class PlannerConfig:
     w_smooth: float = 0.05
     retreat_factor: float = 2.0
     w_exposure: float = 0.0
+    w_stream_wall: float = 0.0
     goal_tolerance: float = 0.3
     rate: float = 10.0
     seed: int = 0
@@ -359,6 +372,8 @@ class PlannerConfig:
             raise ValueError(f"retreat_factor must not be negative, got {self.retreat_factor}")
         if self.w_exposure < 0.0:
             raise ValueError(f"w_exposure must not be negative, got {self.w_exposure}")
+        if self.w_stream_wall < 0.0:
+            raise ValueError(f"w_stream_wall must not be negative, got {self.w_stream_wall}")
 
     @property
     def steps(self) -> int:

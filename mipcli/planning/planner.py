@@ -420,8 +420,20 @@ class Planner:
                                                     velocities=nid.velocities, travel=u_goal,
                                                     radius=robot.collision_distance, band=sc.exposure_band,
                                                     window=sc.exposure_window, min_speed=sc.exposure_min_speed)
+        wall = np.zeros(K)
+        if cfg.w_stream_wall > 0.0 and nid.n:
+            # In the middle of an oncoming stream people pass the robot on both sides, each side
+            # a lane narrower than a pass beyond the collision distance needs; at a wall they pass
+            # on one side, with the rest of the width (docs/method.md, "Keeping to the wall").
+            sc = cfg.safety
+            if safety_mod.oncoming_stream(position=pos, positions=nid.positions, velocities=nid.velocities,
+                                          travel=u_goal, radius=sc.stream_radius, min_speed=sc.exposure_min_speed,
+                                          min_people=sc.stream_min_people):
+                wall = safety_mod.wall_offset(cands.xy[:, 1:], static_map,
+                                              lane=robot.radius + cfg.candidates.wall_clearance,
+                                              reach=sc.stream_wall_reach)
         cost = (cfg.w_idp * np.nan_to_num(idp) + cfg.w_fdp * np.nan_to_num(fdp) + cfg.w_progress * lost
-                + cfg.w_smooth * effort + cfg.w_exposure * exposure)
+                + cfg.w_smooth * effort + cfg.w_exposure * exposure + cfg.w_stream_wall * wall)
         eff = cost.copy()
         if kept_index is not None:
             eff[kept_index] *= discount_factor(self.consistency.count, cfg.consistency)
@@ -513,6 +525,7 @@ class Planner:
             "lost_progress": lost,
             "effort": effort,
             "exposure": exposure,
+            "wall_offset": wall,
             "cost": cost,
             "effective_cost": eff,
             "dropped": dropped.astype(str),

@@ -352,5 +352,36 @@ def oncoming_exposure(*, ends: np.ndarray, positions: np.ndarray, velocities: np
     return np.where(t_star > 0.0, share, 0.0).sum(axis=1)
 
 
-__all__ = ["static_clear", "closest_approach", "oncoming_exposure", "passive_safe", "braking_branches", "closing_contacts", "post_check_collisions",
+def oncoming_stream(*, position: np.ndarray, positions: np.ndarray, velocities: np.ndarray, travel: np.ndarray,
+                    radius: float, min_speed: float, min_people: int) -> bool:
+    """Whether the robot at ``position`` faces a stream: at least ``min_people`` people within
+    ``radius`` m ahead of it (a positive component along ``travel``, the unit direction of travel)
+    walk against that direction faster than ``min_speed`` m/s, v_i . travel < -min_speed."""
+    positions = np.asarray(positions, dtype=float).reshape(-1, 2)
+    velocities = np.asarray(velocities, dtype=float).reshape(-1, 2)
+    if positions.shape[0] < max(min_people, 1):
+        return False
+    travel = np.asarray(travel, dtype=float).reshape(2)
+    rel = positions - np.asarray(position, dtype=float).reshape(1, 2)
+    ok = np.isfinite(rel).all(axis=1) & np.isfinite(velocities).all(axis=1)
+    ahead = ok & (rel @ travel > 0.0) & (np.linalg.norm(rel, axis=1) <= radius)
+    against = ahead & (np.where(ok[:, None], velocities, 0.0) @ travel < -min_speed)
+    return int(against.sum()) >= min_people
+
+
+def wall_offset(xy: np.ndarray, static_map, *, lane: float, reach: float) -> np.ndarray:
+    """(K,) mean over each trajectory of ``xy`` (K, S, 2) of how far it keeps beyond the lane at
+    the wall: the mean of clip(d_wall(p) - ``lane``, 0, ``reach`` - ``lane``) (m), d_wall the
+    distance to the nearest wall of ``static_map``. Saturated at ``reach``, so in open space every
+    trajectory costs the same and only the last ``reach`` m to a wall tell them apart; zeros
+    without a map or walls."""
+    xy = np.asarray(xy, dtype=float)
+    K = xy.shape[0]
+    if static_map is None or not static_map.occupied.any() or xy.size == 0:
+        return np.zeros(K)
+    d = static_map.distance(xy.reshape(-1, 2)).reshape(K, -1)
+    return np.clip(d - lane, 0.0, max(reach - lane, 0.0)).mean(axis=1)
+
+
+__all__ = ["static_clear", "closest_approach", "oncoming_exposure", "oncoming_stream", "wall_offset", "passive_safe", "braking_branches", "closing_contacts", "post_check_collisions",
            "path_contacts", "creep_limits"]
