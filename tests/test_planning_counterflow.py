@@ -332,6 +332,27 @@ def test_wall_offset_is_the_mean_distance_beyond_the_lane_at_the_wall_saturated_
     far = np.stack([np.column_stack([xs, np.full(9, y)]) for y in (3.0, 6.0, 9.0)])
     np.testing.assert_allclose(wall_offset(far, hall, lane=0.54, reach=2.0), 1.46)  # all alike
     assert (wall_offset(paths, None, lane=0.54, reach=2.0) == 0.0).all()
+    # One side only: heading -x, the lower wall (y = 0) is on the left (+1); a path in the upper
+    # half has its nearest wall on the other side and costs the saturation.
+    west = np.array([-1.0, 0.0])
+    one_sided = np.stack([np.column_stack([xs, np.full(9, y)]) for y in (0.54, 1.2, 2.46)])
+    np.testing.assert_allclose(wall_offset(one_sided, corridor, lane=0.54, reach=2.0, side=1.0, travel=west),
+                               [0.0, 0.66, 1.46], atol=0.06)
+    np.testing.assert_allclose(wall_offset(one_sided, corridor, lane=0.54, reach=2.0, side=-1.0, travel=west),
+                               [1.46, 1.46, 0.0], atol=0.06)
+    with pytest.raises(ValueError, match="direction of travel"):
+        wall_offset(one_sided, corridor, lane=0.54, reach=2.0, side=1.0)
+
+
+def test_wall_side_says_where_the_nearest_wall_lies_across_the_travel():
+    from mipcli.planning.safety import wall_side
+
+    pts = np.array([[10.0, 0.5], [10.0, 2.5], [10.0, 1.2], [10.0, 1.8]])
+    np.testing.assert_array_equal(wall_side(pts, _corridor(), travel=np.array([-1.0, 0.0])), [1, -1, 1, -1])
+    np.testing.assert_array_equal(wall_side(pts, _corridor(), travel=np.array([1.0, 0.0])), [-1, 1, -1, 1])
+    # Travelling across the corridor, neither wall is to a side (the gradient has nothing across).
+    assert (wall_side(pts, _corridor(), travel=np.array([0.0, 1.0])) == 0.0).all()
+    assert (wall_side(pts, None, travel=np.array([1.0, 0.0])) == 0.0).all()
 
 
 def test_a_stream_is_people_ahead_walking_at_the_robot():
@@ -383,3 +404,36 @@ def test_against_a_stream_over_the_whole_width_the_robot_keeps_to_a_wall():
     assert (d.candidates.wall_offset == 0.0).all()
     with pytest.raises(ValueError, match="w_stream_wall"):
         PlannerConfig(w_stream_wall=-1.0)
+
+
+def test_the_wall_taken_against_a_stream_is_kept_until_the_stream_has_gone():
+    # First seen 0.2 m below the corridor's middle, the stream makes the lower wall the robot's
+    # side; a cycle later, 0.2 m above the middle, it still is (costing both walls alike, the
+    # robot took one side, then the other, and stayed in the middle). After 3 s without a stream
+    # the side is dropped, and the next stream seen from above the middle takes the upper wall.
+    from mipcli.planning.config import planner_config
+
+    planner = Planner(planner_config({"w_stream_wall": 2.0}), UNICYCLE)
+    stream = _wide_stream()
+    along = Crowd(ids=stream.ids, positions=stream.positions - [12.0, 0.0], velocities=-stream.velocities,
+                  aware=stream.aware)
+
+    def offsets(crowd, *, t, y):
+        obs = _obs(crowd, v=0.0, theta=np.pi, x=30.0, y=y, static_map=_corridor())
+        obs = Observation(time=t, robot=RobotState(t=t, x=30.0, y=y, theta=np.pi, v=0.0), robot_model=UNICYCLE,
+                          goal=obs.goal, crowd=crowd, static_map=obs.static_map)
+        c = planner.plan(obs).candidates
+        c = c[c.static_ok]
+        low = c.loc[c.end_y.idxmin()]
+        high = c.loc[c.end_y.idxmax()]
+        return float(low.wall_offset), float(high.wall_offset)
+
+    low, high = offsets(stream, t=0.0, y=1.3)
+    assert low < 0.6 < 1.0 < high  # the lower wall
+    low, high = offsets(stream, t=0.1, y=1.7)
+    assert low < 1.0 < high  # still the lower wall from above the middle
+    low, high = offsets(along, t=1.0, y=1.7)
+    assert low < 1.0 < high  # a gap in the stream keeps the side
+    assert offsets(along, t=4.5, y=1.7) == (0.0, 0.0)  # 3 s without a stream drop it
+    low, high = offsets(stream, t=4.6, y=1.7)
+    assert high < 1.0 < low  # the upper wall now

@@ -245,9 +245,11 @@ class SafetyConfig:
     Keeping to the wall against a stream (weighted by ``PlannerConfig.w_stream_wall``): when at
     least ``stream_min_people`` people within ``stream_radius`` m ahead walk against the robot's
     direction faster than ``exposure_min_speed`` m/s (:func:`mipcli.planning.safety.oncoming_stream`),
-    a candidate costs its mean distance beyond the lane at the wall (the wall lanes' distance,
-    robot radius + ``candidates.wall_clearance``), saturated at ``stream_wall_reach`` m from the
-    wall (:func:`mipcli.planning.safety.wall_offset`).
+    a candidate costs its mean distance beyond the lane at the wall on one side (the wall lanes'
+    distance, robot radius + ``candidates.wall_clearance``), saturated at ``stream_wall_reach`` m
+    from the wall (:func:`mipcli.planning.safety.wall_offset`). The side is the nearest wall's
+    when the stream is first seen within ``stream_wall_reach`` of a wall, kept until no stream has
+    been seen for ``stream_memory`` s.
     ``creep_evidence`` says who counts as aware for those creep rules: ``"heading"`` (default:
     the planner's awareness flags, the body-heading test) or ``"reaction"``: only those flagged
     aware who have also been seen raising their minimal predicted distance to the robot by
@@ -293,6 +295,7 @@ class SafetyConfig:
     stream_radius: float = 6.0
     stream_min_people: int = 3
     stream_wall_reach: float = 2.0
+    stream_memory: float = 3.0
 
 
 @dataclass(frozen=True, kw_only=True)

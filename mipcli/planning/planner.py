@@ -221,6 +221,7 @@ class Planner:
         self._route = None  # (key, RouteGuide or None, map) for the current static map and goal
         self._aware_memory = idp_mod.AwarenessMemory()  # idp.awareness_memory over the cycles
         self._reaction = self._new_reaction()  # safety.creep_evidence = "reaction" over the cycles
+        self._stream_side, self._stream_seen = 0.0, -np.inf  # w_stream_wall's side and when a stream was last seen
 
     def reset(self, *, seed: int | None = None) -> None:
         from dataclasses import replace
@@ -232,6 +233,27 @@ class Planner:
         self._flow = None
         self._aware_memory = idp_mod.AwarenessMemory()
         self._reaction = self._new_reaction()
+        self._stream_side, self._stream_seen = 0.0, -np.inf
+
+    def _stream_side_for(self, t: float, pos: np.ndarray, nid, travel: np.ndarray, static_map) -> float:
+        """The wall the robot keeps to against a stream: +1 left of ``travel``, -1 right, 0 none.
+        Chosen once, the side of the wall nearest the robot when the stream is first seen, and
+        kept until no stream has been seen for ``stream_memory`` s: costing both walls alike, a
+        robot in a corridor's middle took one side, then the other, and stayed in the middle."""
+        sc = self.config.safety
+        seen = bool(nid.n) and safety_mod.oncoming_stream(
+            position=pos, positions=nid.positions, velocities=nid.velocities, travel=travel,
+            radius=sc.stream_radius, min_speed=sc.exposure_min_speed, min_people=sc.stream_min_people)
+        walls = static_map is not None and static_map.occupied.any()
+        if seen:
+            self._stream_seen = t
+            near_wall = walls and float(static_map.distance(pos[None])[0]) <= sc.stream_wall_reach
+            if not self._stream_side and near_wall:
+                side = safety_mod.wall_side(pos[None], static_map, travel=travel, ridge=0.0)[0]
+                self._stream_side = float(side) if side else 1.0  # exactly between two walls: the left
+        elif t - self._stream_seen > sc.stream_memory:
+            self._stream_side = 0.0
+        return self._stream_side
 
     def _new_reaction(self) -> ReactionMemory:
         s = self.config.safety
@@ -421,17 +443,15 @@ class Planner:
                                                     radius=robot.collision_distance, band=sc.exposure_band,
                                                     window=sc.exposure_window, min_speed=sc.exposure_min_speed)
         wall = np.zeros(K)
-        if cfg.w_stream_wall > 0.0 and nid.n:
-            # In the middle of an oncoming stream people pass the robot on both sides, each side
-            # a lane narrower than a pass beyond the collision distance needs; at a wall they pass
-            # on one side, with the rest of the width (docs/method.md, "Keeping to the wall").
-            sc = cfg.safety
-            if safety_mod.oncoming_stream(position=pos, positions=nid.positions, velocities=nid.velocities,
-                                          travel=u_goal, radius=sc.stream_radius, min_speed=sc.exposure_min_speed,
-                                          min_people=sc.stream_min_people):
+        if cfg.w_stream_wall > 0.0:
+            side = self._stream_side_for(obs.time, pos, nid, u_goal, static_map)
+            if side:
+                # In the middle of an oncoming stream people pass the robot on both sides, each
+                # side a lane narrower than a pass beyond the collision distance needs; at a wall
+                # they pass on one side (docs/method.md, "Keeping to the wall").
                 wall = safety_mod.wall_offset(cands.xy[:, 1:], static_map,
                                               lane=robot.radius + cfg.candidates.wall_clearance,
-                                              reach=sc.stream_wall_reach)
+                                              reach=cfg.safety.stream_wall_reach, side=side, travel=u_goal)
         cost = (cfg.w_idp * np.nan_to_num(idp) + cfg.w_fdp * np.nan_to_num(fdp) + cfg.w_progress * lost
                 + cfg.w_smooth * effort + cfg.w_exposure * exposure + cfg.w_stream_wall * wall)
         eff = cost.copy()

@@ -369,19 +369,41 @@ def oncoming_stream(*, position: np.ndarray, positions: np.ndarray, velocities: 
     return int(against.sum()) >= min_people
 
 
-def wall_offset(xy: np.ndarray, static_map, *, lane: float, reach: float) -> np.ndarray:
+def wall_side(points: np.ndarray, static_map, *, travel: np.ndarray, ridge: float = 0.2) -> np.ndarray:
+    """(P,) on which side of the direction of ``travel`` (unit (2,)) the nearest wall of
+    ``static_map`` lies from each of ``points`` (P, 2): +1 left, -1 right, 0 where it cannot be
+    told (no wall, or on the ridge between two walls, where the distance's gradient has less than
+    ``ridge`` across the travel)."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if static_map is None or not static_map.occupied.any() or pts.size == 0:
+        return np.zeros(pts.shape[0])
+    travel = np.asarray(travel, dtype=float).reshape(2)
+    left = np.array([-travel[1], travel[0]])
+    toward_wall = -(static_map.gradient(pts) @ left)  # the gradient points away from the wall
+    return np.where(np.abs(toward_wall) > ridge, np.sign(toward_wall), 0.0)
+
+
+def wall_offset(xy: np.ndarray, static_map, *, lane: float, reach: float, side: float = 0.0,
+                travel: np.ndarray | None = None) -> np.ndarray:
     """(K,) mean over each trajectory of ``xy`` (K, S, 2) of how far it keeps beyond the lane at
     the wall: the mean of clip(d_wall(p) - ``lane``, 0, ``reach`` - ``lane``) (m), d_wall the
     distance to the nearest wall of ``static_map``. Saturated at ``reach``, so in open space every
     trajectory costs the same and only the last ``reach`` m to a wall tell them apart; zeros
-    without a map or walls."""
+    without a map or walls. With ``side`` = +1 / -1 only the walls left / right of ``travel``
+    count: a point whose nearest wall is not on that side costs the saturation."""
     xy = np.asarray(xy, dtype=float)
     K = xy.shape[0]
     if static_map is None or not static_map.occupied.any() or xy.size == 0:
         return np.zeros(K)
-    d = static_map.distance(xy.reshape(-1, 2)).reshape(K, -1)
-    return np.clip(d - lane, 0.0, max(reach - lane, 0.0)).mean(axis=1)
+    flat = xy.reshape(-1, 2)
+    top = max(reach - lane, 0.0)
+    excess = np.clip(static_map.distance(flat) - lane, 0.0, top)
+    if side:
+        if travel is None:
+            raise ValueError("a side needs the direction of travel")
+        excess = np.where(wall_side(flat, static_map, travel=travel) == np.sign(side), excess, top)
+    return excess.reshape(K, -1).mean(axis=1)
 
 
-__all__ = ["static_clear", "closest_approach", "oncoming_exposure", "oncoming_stream", "wall_offset", "passive_safe", "braking_branches", "closing_contacts", "post_check_collisions",
+__all__ = ["static_clear", "closest_approach", "oncoming_exposure", "oncoming_stream", "wall_offset", "wall_side", "passive_safe", "braking_branches", "closing_contacts", "post_check_collisions",
            "path_contacts", "creep_limits"]
