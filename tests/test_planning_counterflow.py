@@ -6,12 +6,15 @@ import pytest
 
 from mipcli.geometry import StaticMap
 from mipcli.planning import candidates as cm
-from mipcli.planning.config import CandidateConfig, ConsistencyConfig, PlannerConfig
+from mipcli.planning.config import CandidateConfig, ConsistencyConfig, PlannerConfig, SafetyConfig
 from mipcli.planning.planner import Planner, lost_progress
 from mipcli.robot import UNICYCLE
 from mipcli.types import Crowd, Observation, RobotState
 
 GOAL = np.array([3.0, 1.5])
+# The wall-lane, waiting and consistency tests were built when the no-contact preference looked 2 s
+# ahead (the default is 1 s); their scenes' outcomes are partly that preference's doing.
+PREFER_CLEAR_FOR_2S = PlannerConfig(safety=SafetyConfig(contact_horizon=2.0))
 
 
 def _corridor():
@@ -85,7 +88,7 @@ def test_oncoming_stream_with_a_free_wall_lane_goes_forward_along_the_wall(v, th
     # the first walker 3 m ahead; the lane at the lower wall is free. It must step into that lane
     # toward the goal, not hold the stream's lane nor run back with it.
     obs = _obs(_stream(), v=v, theta=theta, static_map=_corridor())
-    d = Planner(PlannerConfig(), UNICYCLE).plan(obs)
+    d = Planner(PREFER_CLEAR_FOR_2S, UNICYCLE).plan(obs)
     assert not d.fallback
     end = d.trajectory.xy[-1]
     assert end[0] < 20.0  # toward the goal (-x), not back with the stream
@@ -100,7 +103,7 @@ def test_the_early_wall_lane_arrival_clears_the_oncoming_lane_in_time():
     # walker's unreacting path (relying on them to make room); reached by half the horizon and
     # held, it keeps clear of everyone's straight walk.
     def min_gap(arrival):
-        cfg = PlannerConfig(candidates=CandidateConfig(wall_lane_arrival=arrival))
+        cfg = PlannerConfig(candidates=CandidateConfig(wall_lane_arrival=arrival), safety=PREFER_CLEAR_FOR_2S.safety)
         obs = _obs(_stream(), v=0.0, theta=np.pi, static_map=_corridor())
         d = Planner(cfg, UNICYCLE).plan(obs)
         walkers = obs.crowd.positions[None] + d.trajectory.t[:, None, None] * obs.crowd.velocities[None]
@@ -143,7 +146,7 @@ def test_a_stop_is_not_kept_by_temporal_consistency():
     crowd = Crowd(ids=np.arange(8), positions=0.9 * np.column_stack([np.cos(ang), np.sin(ang)]),
                   velocities=np.zeros((8, 2)), aware=np.zeros(8, dtype=bool))
     for min_speed, kept in ((0.05, False), (0.0, True)):
-        cfg = PlannerConfig(consistency=ConsistencyConfig(min_speed=min_speed))
+        cfg = PlannerConfig(consistency=ConsistencyConfig(min_speed=min_speed), safety=PREFER_CLEAR_FOR_2S.safety)
         planner = Planner(cfg, UNICYCLE)
         obs = Observation(time=0.0, robot=RobotState(t=0.0, x=0.0, y=0.0, theta=0.0, v=0.0), robot_model=UNICYCLE,
                           goal=np.array([10.0, 0.0]), crowd=crowd, static_map=None)
@@ -154,7 +157,7 @@ def test_a_stop_is_not_kept_by_temporal_consistency():
                                           static_map=None))
         assert (second.candidates.kind == "previous").any() == kept
     # braking from a creep (0.3 m/s: 2 cm) is standing too
-    planner = Planner(PlannerConfig(), UNICYCLE)
+    planner = Planner(PREFER_CLEAR_FOR_2S, UNICYCLE)
     obs = Observation(time=0.0, robot=RobotState(t=0.0, x=0.0, y=0.0, theta=0.0, v=0.3), robot_model=UNICYCLE,
                       goal=np.array([10.0, 0.0]), crowd=crowd, static_map=None)
     first = planner.plan(obs)
@@ -246,7 +249,7 @@ def test_where_it_waits_the_robot_stands_beside_the_stream_not_in_it():
     obs = _obs(crowd, v=0.0, theta=np.pi, static_map=_corridor())
     ends = {}
     for w in (0.0, 1.0):
-        d = Planner(planner_config({"w_exposure": w}), UNICYCLE).plan(obs)
+        d = Planner(planner_config({"w_exposure": w, "safety": {"contact_horizon": 2.0}}), UNICYCLE).plan(obs)
         assert not d.fallback
         ends[w] = d.trajectory.xy[-1]
         if w:

@@ -2,6 +2,7 @@
 on a small deterministic scene."""
 
 import numpy as np
+import pytest
 
 from mipcli.geometry import StaticMap
 from mipcli.planning import candidates as cm
@@ -68,13 +69,16 @@ def test_robot_behind_a_coflow_walker_keeps_moving():
 def test_standing_robot_steps_aside_from_an_unaware_walker():
     # The goal is 1 m ahead and an unaware pedestrian walks straight at the standing robot: staying
     # put is passively safe and cheapest (the contact would happen at rest, but the simulator and
-    # the people still count it); with prefer_no_contact the robot steps out of their way.
+    # the people still count it); with prefer_no_contact over 2 s the robot steps out of their
+    # way. (The default looks 1 s ahead and sees this walker only when no step aside is quick
+    # enough: the trade-off measured in docs/benchmark.md, "The no-contact preference's horizon".)
     crowd = Crowd(ids=[1], positions=[[3.0, 0.0]], velocities=[[-1.2, 0.0]], aware=[False])
     obs = Observation(time=0.0, robot=RobotState(t=0.0, x=0.0, y=0.0, theta=0.0, v=0.0), robot_model=UNICYCLE,
                       goal=np.array([1.0, 0.0]), crowd=crowd, static_map=None)
     results = {}
     for prefer in (False, True):
-        cfg = planner_config({"w_fdp": 0.0, "fdp": {"enabled": False}, "safety": {"prefer_no_contact": prefer}})
+        cfg = planner_config({"w_fdp": 0.0, "fdp": {"enabled": False},
+                              "safety": {"prefer_no_contact": prefer, "contact_horizon": 2.0}})
         d = Planner(cfg, UNICYCLE).plan(obs)
         walker = np.array([3.0, 0.0]) + np.outer(d.trajectory.t, [-1.2, 0.0])
         within = d.trajectory.t <= cfg.safety.contact_horizon + 1e-9  # the walker arrives at t = 1.9 s

@@ -236,7 +236,11 @@ class SafetyConfig:
     the way of someone walking at it rather than waiting (the means: a person estimated aware may
     be distracted); only candidates that end at most ``no_contact_retreat`` m behind the
     robot's position along the direction to the goal take part (a step aside, not a run) (against a flow, the only paths that touch nobody run
-    away with it: docs/method.md, "Progress against a flow: diagnosis").
+    away with it: docs/method.md, "Progress against a flow: diagnosis"). The horizon is 1 s: at
+    2 s the preference took a slower candidate over the fastest survivor in most of the upstream
+    cycles where the choice fell short of it; the price is that a walker heading at a standing
+    robot is seen only 1 s before the contact, too late to step out of the way of a fast one
+    (docs/benchmark.md, "The no-contact preference's horizon").
     Waiting exposure (:func:`mipcli.planning.safety.oncoming_exposure`, weighted by
     ``PlannerConfig.w_exposure``): the people walking against the robot's direction of travel
     faster than ``exposure_min_speed`` m/s whose constant-velocity paths pass a candidate's end
@@ -287,7 +291,7 @@ class SafetyConfig:
     post_check_reference: Literal["absent", "tid"] = "absent"
     post_check_closing: bool = True
     prefer_no_contact: bool = True
-    contact_horizon: float = 2.0
+    contact_horizon: float = 1.0
     no_contact_retreat: float = 0.75
     exposure_band: float = 0.5
     exposure_window: float = 6.0
