@@ -125,3 +125,29 @@ def test_the_script_prints_both_tables_and_fails_in_one_line_on_a_bad_folder(tmp
     bad = subprocess.run([sys.executable, str(script), str(a), str(tmp_path / "nope")], capture_output=True, text=True)
     assert bad.returncode == 1
     assert bad.stderr.strip().count("\n") == 0 and "not a benchmark folder" in bad.stderr
+
+
+def test_policy_totals_give_outcome_shares_with_wilson_intervals_and_frontal_per_minute():
+    from mipcli.bench.paired import policy_totals
+
+    rows = pd.DataFrame({
+        "scenario": ["NC-UT"] * 4 + ["NC-DT"] * 2,
+        "policy": ["mip"] * 6,
+        "success": [True, False, False, False, True, True],
+        "collisions_at_fault": [0, 1, 0, 0, 0, 0],
+        "collisions_not_at_fault": [0, 0, 1, 0, 0, 0],
+        "timeout": [False, False, False, True, False, False],
+        "complete_ratio_pct": [100.0, 20.0, 40.0, 60.0, 100.0, 100.0],
+        "frontal_interactions": [6, 0, 3, 3, 1, 1],
+        "execution_time_s": [30.0, 30.0, 30.0, 30.0, 60.0, 60.0],
+        "freezing_count": [0, 0, 1, 1, 0, 0],
+    })
+    table = policy_totals(rows, groups=upstream_groups(rows)).set_index("group")
+    up = table.loc["upstream"]
+    assert up["episodes"] == 4 and up["goal_pct"] == 25.0 and up["at_fault_pct"] == 25.0
+    assert up["walked_into_pct"] == 25.0 and up["timeout"] == 1
+    assert up["goal_low"] == pytest.approx(4.56, abs=0.01) and up["goal_high"] == pytest.approx(69.94, abs=0.01)
+    assert up["frontal_per_min"] == pytest.approx(12 / 2.0)  # 12 interactions in 2 minutes
+    assert up["complete_ratio_pct"] == pytest.approx(55.0)
+    flow = table.loc["with flow / open"]
+    assert flow["goal_pct"] == 100.0 and flow["goal_high"] == 100.0 and flow["frontal_per_min"] == pytest.approx(1.0)

@@ -137,6 +137,37 @@ def paired_differences(pairs: pd.DataFrame, columns: Sequence[str], *, groups: p
     return pd.DataFrame(out)
 
 
+def policy_totals(rows: pd.DataFrame, *, groups: pd.Series | None = None, confidence: float = 0.95) -> pd.DataFrame:
+    """Per group (``groups``, e.g. :func:`upstream_groups`; None: all rows) and policy, the
+    episodes and the share of each outcome class (``goal``, ``at_fault``, ``walked_into``, %, with
+    Wilson intervals ``*_low`` / ``*_high``); the counts of ``timeout`` and ``left_area``; the
+    means of ``complete_ratio_pct`` (%), ``frontal_interactions`` and ``freezing_count`` (per
+    episode) and ``idp_realised_mean`` (m); and ``frontal_per_min``, the frontal interactions over
+    the minutes of episode (a policy that collides early has few per episode for the wrong
+    reason)."""
+    from mipcli.metrics.aggregate import wilson_interval
+
+    labels = pd.Series("all", index=rows.index) if groups is None else pd.Series(groups, index=rows.index)
+    classes = outcome_classes(rows)
+    out = []
+    for (label, policy), part in rows.groupby([labels, rows["policy"]], sort=True):
+        n = len(part)
+        row: dict = {"group": label, "policy": policy, "episodes": n}
+        for name in ("goal", "at_fault", "walked_into"):
+            k = int((classes.loc[part.index] == name).sum())
+            low, high = wilson_interval(successes=k, n=n, confidence=confidence)
+            row.update({f"{name}_pct": 100.0 * k / n, f"{name}_low": 100.0 * low, f"{name}_high": 100.0 * high})
+        for column in ("timeout", "left_area"):
+            row[column] = int(part[column].fillna(0).astype(float).gt(0).sum()) if column in part else 0
+        for column in ("complete_ratio_pct", "frontal_interactions", "freezing_count", "idp_realised_mean"):
+            row[column] = float(part[column].astype(float).mean()) if column in part else float("nan")
+        minutes = float(part["execution_time_s"].astype(float).sum()) / 60.0 if "execution_time_s" in part else 0.0
+        row["frontal_per_min"] = (float(part["frontal_interactions"].astype(float).sum()) / minutes
+                                  if minutes > 0 and "frontal_interactions" in part else float("nan"))
+        out.append(row)
+    return pd.DataFrame(out)
+
+
 def upstream_groups(pairs: pd.DataFrame) -> pd.Series:
     """"upstream" for the rows against the main flow (``-UT`` scenarios), "with flow / open"
     for the rest: the split docs/benchmark.md reports."""
@@ -145,4 +176,4 @@ def upstream_groups(pairs: pd.DataFrame) -> pd.Series:
 
 
 __all__ = ["OUTCOMES", "PAIR_KEYS", "load_runs_rows", "outcome_classes", "outcome_summary", "pair_runs",
-           "paired_differences", "upstream_groups"]
+           "paired_differences", "policy_totals", "upstream_groups"]
