@@ -6,7 +6,7 @@ import pytest
 
 from mipcli.geometry import StaticMap
 from mipcli.planning import candidates as cm
-from mipcli.planning.config import CandidateConfig, ConsistencyConfig, PlannerConfig, SafetyConfig
+from mipcli.planning.config import CandidateConfig, ConsistencyConfig, PlannerConfig, SafetyConfig, planner_config
 from mipcli.planning.planner import Planner, lost_progress
 from mipcli.robot import UNICYCLE
 from mipcli.types import Crowd, Observation, RobotState
@@ -29,6 +29,21 @@ def _stream(first=17.0, lanes=(1.5, 2.3), gap=1.6, n=8, speed=1.2):
     pos = np.array([[first - i * gap - 0.5 * j, y] for j, y in enumerate(lanes) for i in range(n)])
     return Crowd(ids=np.arange(len(pos)), positions=pos, velocities=np.tile([speed, 0.0], (len(pos), 1)),
                  aware=np.ones(len(pos), dtype=bool))
+
+
+def _ends_by_weight(obs, weight, column, values, *, safety=None):
+    """The chosen trajectory's end point for each value of the optional cost ``weight``; with the
+    weight on, the chosen cost is the default terms plus weight x the candidates' ``column``."""
+    ends = {}
+    for w in values:
+        d = Planner(planner_config({weight: w, **({"safety": safety} if safety else {})}), UNICYCLE).plan(obs)
+        assert not d.fallback
+        ends[w] = d.trajectory.xy[-1]
+        if w:
+            chosen = d.candidates[d.candidates.chosen].iloc[0]
+            assert chosen.cost == pytest.approx(5 * chosen.idp + chosen.fdp + 2 * chosen.lost_progress
+                                                + 0.05 * chosen.effort + w * chosen[column])
+    return ends
 
 
 def _obs(crowd, *, v, theta, x=20.0, y=1.5, static_map=None):
@@ -242,20 +257,11 @@ def test_where_it_waits_the_robot_stands_beside_the_stream_not_in_it():
     # the lower wall (y < 0.9) is free. Without the exposure term the cheapest survivor ends at
     # y = 1.9, between the two lanes, where ten walkers' unreacting paths sweep it; with it the
     # robot waits in the lane at the wall, nearer the wall (y = 0) than the stream's centre (1.9 m).
-    from mipcli.planning.config import planner_config
     from mipcli.planning.safety import oncoming_exposure
 
     crowd = _stream(first=18.0)
     obs = _obs(crowd, v=0.0, theta=np.pi, static_map=_corridor())
-    ends = {}
-    for w in (0.0, 1.0):
-        d = Planner(planner_config({"w_exposure": w, "safety": {"contact_horizon": 2.0}}), UNICYCLE).plan(obs)
-        assert not d.fallback
-        ends[w] = d.trajectory.xy[-1]
-        if w:
-            chosen = d.candidates[d.candidates.chosen].iloc[0]
-            assert chosen.cost == pytest.approx(5 * chosen.idp + chosen.fdp + 2 * chosen.lost_progress
-                                                + 0.05 * chosen.effort + w * chosen.exposure)
+    ends = _ends_by_weight(obs, "w_exposure", "exposure", (0.0, 1.0), safety={"contact_horizon": 2.0})
     centre = crowd.positions[:, 1].mean()
     assert abs(ends[0.0][1] - centre) < 0.5  # in the stream
     assert ends[1.0][1] < 0.9 and ends[1.0][1] < abs(ends[1.0][1] - centre)  # beside it, at the wall
@@ -383,19 +389,10 @@ def test_against_a_stream_over_the_whole_width_the_robot_keeps_to_a_wall():
     # robot in its middle: without the term the cheapest survivor ends 1.1 m from the wall,
     # where people pass on both sides; with it the robot ends in the lane at the wall (0.7 m).
     # With the same people walking its way the term is off.
-    from mipcli.planning.config import planner_config
 
     crowd = _wide_stream()
     obs = _obs(crowd, v=0.0, theta=np.pi, x=30.0, static_map=_corridor())
-    ends = {}
-    for w in (0.0, 2.0):
-        d = Planner(planner_config({"w_stream_wall": w}), UNICYCLE).plan(obs)
-        assert not d.fallback
-        ends[w] = d.trajectory.xy[-1]
-        if w:
-            chosen = d.candidates[d.candidates.chosen].iloc[0]
-            assert chosen.cost == pytest.approx(5 * chosen.idp + chosen.fdp + 2 * chosen.lost_progress
-                                                + 0.05 * chosen.effort + w * chosen.wall_offset)
+    ends = _ends_by_weight(obs, "w_stream_wall", "wall_offset", (0.0, 2.0))
     to_wall = {w: min(e[1], 3.0 - e[1]) for w, e in ends.items()}
     assert to_wall[0.0] > 1.0  # the middle metre
     assert to_wall[2.0] < 0.8  # the lane at a wall
@@ -414,8 +411,6 @@ def test_the_wall_taken_against_a_stream_is_kept_until_the_stream_has_gone():
     # side; a cycle later, 0.2 m above the middle, it still is (costing both walls alike, the
     # robot took one side, then the other, and stayed in the middle). After 3 s without a stream
     # the side is dropped, and the next stream seen from above the middle takes the upper wall.
-    from mipcli.planning.config import planner_config
-
     planner = Planner(planner_config({"w_stream_wall": 2.0}), UNICYCLE)
     stream = _wide_stream()
     along = Crowd(ids=stream.ids, positions=stream.positions - [12.0, 0.0], velocities=-stream.velocities,

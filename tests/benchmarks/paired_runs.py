@@ -16,7 +16,7 @@ import sys
 
 import pandas as pd
 
-from mipcli.bench.paired import OUTCOMES, load_runs_rows, outcome_summary, pair_runs, paired_differences, upstream_groups
+from mipcli.bench.paired import OUTCOMES, PAIR_KEYS, load_runs_rows, outcome_summary, pair_runs, paired_differences, upstream_groups
 from mipcli.errors import MipError
 
 COLUMNS = ("success", "complete_ratio_pct", "execution_time_s", "frontal_interactions", "freezing_count",
@@ -45,8 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     except MipError as exc:
         print(f"paired_runs: error: {exc.message}", file=sys.stderr)
         return 1
-    keep = set(pairs["scenario"] + "/" + pairs["episode"].astype(str))
-    shared = [r[(r["scenario"] + "/" + r["episode"].astype(str)).isin(keep)] for r in (a, b)]
+    keys = pairs[list(PAIR_KEYS)]
+    shared = [r.merge(keys, on=list(PAIR_KEYS)) for r in (a, b)]
     print(f"{len(pairs)} crowds in both runs ({len(a)} and {len(b)} finished)\n")
     tables = [outcome_summary(r).assign(run=label) for r, label in zip(shared, args.labels)]
     order = list(dict.fromkeys(pairs["scenario"]))
