@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 
 from mipcli.metrics.validity import (
+    aggregate_forms,
     auc,
     cluster_bootstrap,
     fork_disturbance,
@@ -161,3 +162,31 @@ def test_benchmark_summarises_model_variants_beside_the_predictors():
     assert v["candidate (max)", "within-instant rho"] == pytest.approx(1.0)
     assert v["candidate (sum)", "regret (m)"] == pytest.approx(0.0)
     assert ("candidate (max)", "rho minus the distance predictor's") in v.index
+    # The planner's own form and the distance rule are judged in every aggregate against both truths.
+    cross = summary[summary.predictor == "w_exact.max+0.5sum"].set_index(["unit", "figure"])["estimate"]
+    assert ("candidate (sum)", "regret minus the distance predictor's (m)") in cross.index
+    assert "inv_distance.sum" in set(summary.predictor)
+
+
+def test_aggregate_forms_rank_both_truths_by_one_aggregate():
+    # One instant, two candidates: the first has the worse worst-off person (0.5 against 0.4),
+    # the second the larger total (1.2 against 0.6). The max ranks the worst truth perfectly and
+    # the total truth backwards; the sum the other way round; max + w sum turns from the max's
+    # choice to the sum's at w = 1/6.
+    cands = pd.DataFrame({"instant": [0, 0], "episode": ["a", "a"], "truth_max": [0.5, 0.4], "truth_sum": [0.6, 1.2],
+                          "p_max": [0.5, 0.4], "p_sum": [0.6, 1.2]})
+    forms = aggregate_forms(cands, "p", sum_weights=(0.1, 0.5))
+    assert list(cands.columns) == ["instant", "episode", "truth_max", "truth_sum", "p_max", "p_sum"]
+    np.testing.assert_allclose(forms["p.max+0.5sum_max"], [0.8, 1.0])
+    assert (forms["p.max+0.5sum_max"] == forms["p.max+0.5sum_sum"]).all()
+    worst = within_instant(forms, truth="truth_max", predictors=["p.max_max", "p.sum_max", "p.max+0.1sum_max",
+                                                                  "p.max+0.5sum_max"]).set_index("predictor")
+    assert worst.loc["p.max_max", "regret_m"] == 0.0
+    assert worst.loc["p.sum_max", "regret_m"] == pytest.approx(0.1)
+    assert worst.loc["p.max+0.1sum_max", "regret_m"] == 0.0  # 0.56 > 0.52: the second, as the max
+    assert worst.loc["p.max+0.5sum_max", "regret_m"] == pytest.approx(0.1)  # 0.8 < 1.0: the first, as the sum
+    total = within_instant(forms, truth="truth_sum", predictors=["p.max_sum", "p.sum_sum"]).set_index("predictor")
+    assert total.loc["p.max_sum", "regret_m"] == pytest.approx(0.6)
+    assert total.loc["p.sum_sum", "regret_m"] == 0.0
+    with pytest.raises(ValueError, match="sum weight"):
+        aggregate_forms(cands, "p", sum_weights=(-1.0,))

@@ -755,3 +755,18 @@ def test_remembered_awareness_reaches_the_robot_term():
         tid = idp.solve_tid(model, robot=_costs(nid, _passing_robot(1.1), aware, cfg))
         w[name] = idp.idp_values(idp.wasserstein(model, tid, only_max=False)[0])[0]
     assert w["remembered"] == w["aware"] and w["aware"] > w["now"] + 0.05, w
+
+
+def test_idp_aggregates_of_known_disturbances():
+    # Two candidates, three people; NaN (a skipped person) counts as no disturbance.
+    W = np.array([[0.4, 0.1, np.nan], [0.3, 0.3, 0.3]])
+    np.testing.assert_allclose(idp.idp_values(W, "max"), [0.4, 0.3])
+    np.testing.assert_allclose(idp.idp_values(W, "sum"), [0.5, 0.9])
+    # The max ranks the first candidate worse, the sum the second; max + 0.5 sum: 0.65 < 0.75.
+    np.testing.assert_allclose(idp.idp_values(W, "max_sum", sum_weight=0.5), [0.65, 0.75])
+    np.testing.assert_allclose(idp.idp_values(W, "max_sum", sum_weight=0.0), idp.idp_values(W, "max"))
+    assert idp.idp_values(np.zeros((2, 0)), "max_sum").tolist() == [0.0, 0.0]
+    with pytest.raises(ValueError, match="unknown IDP aggregate"):
+        idp.idp_values(W, "mean")
+    with pytest.raises(ValueError, match="sum_weight"):
+        IDPConfig(sum_weight=-1.0)

@@ -313,3 +313,19 @@ def test_ibr_diagnostics_reach_the_candidates_message():
     frame = pid_groups_from_msg(candidates_to_msg(decision, time=0.0, frame_id="map"))
     np.testing.assert_array_equal(frame["rounds"].to_numpy(), groups["rounds"])
     np.testing.assert_allclose(frame["ess_median"].to_numpy(), groups["ess_median"])
+
+
+def test_max_sum_aggregate_is_the_worst_plus_a_share_of_the_total():
+    # Three walkers ahead: every candidate's IDP is the max of its W plus sum_weight times their
+    # sum, in the planner's table and in score_trajectory alike.
+    crowd = _crowd([[4.0, 0.4], [4.5, -0.5], [6.0, 0.0]], [[-1.0, 0.0], [-1.0, 0.0], [-0.8, 0.0]], aware=[True] * 3)
+    obs = _obs(crowd, v=0.8)
+    cfg = replace(NO_FDP, idp=replace(NO_FDP.idp, aggregate="max_sum", sum_weight=0.5))
+    decision = Planner(cfg, UNICYCLE).plan(obs)
+    W = decision.per_pedestrian_w
+    scored = decision.candidates.idp.notna().to_numpy()
+    expected = W.max(axis=1) + 0.5 * W.sum(axis=1)
+    np.testing.assert_allclose(decision.candidates.idp.to_numpy()[scored], expected[scored], atol=1e-12)
+    assert (W[scored] > 0).sum(axis=1).max() >= 2  # some candidate disturbs more than one walker
+    chosen_idp, _ = score_trajectory(obs, decision.trajectory, cfg)
+    assert decision.candidates.iloc[decision.chosen].idp == pytest.approx(chosen_idp, abs=1e-9)

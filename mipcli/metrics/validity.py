@@ -19,6 +19,9 @@ pooled figures, so correlated instants of one episode do not pass for independen
 
 - :func:`spearman` pooled over pedestrian-instants, :func:`auc` of a predictor for
   :math:`d_i > 0.1` m;
+- :func:`aggregate_forms` — a candidate aggregate judged against both truths: the worst
+  pedestrian ranked by the sum, the total ranked by the max, or both by max + w sum (how the
+  planner's ``idp.aggregate`` is chosen);
 - :func:`within_instant` — per instant, Spearman :math:`\rho` across candidates, whether the
   predictor's lowest candidate is truly the least disturbing (within ``tie`` m), and the regret
   :math:`d(\arg\min \hat{d}) - \min d` (m); averaged over instants.
@@ -148,7 +151,27 @@ def within_instant(per_candidate: pd.DataFrame, *, truth: str, predictors: list[
     return pd.DataFrame(rows)
 
 
+def aggregate_forms(per_candidate: pd.DataFrame, predictor: str, *, sum_weights: tuple[float, ...] = ()) -> pd.DataFrame:
+    """``per_candidate`` with one ranking per aggregate of ``predictor``, each usable against
+    either truth: for A in max, sum and every ``max+{w}sum`` (max_i + w sum_i), the columns
+    ``{predictor}.{A}_max`` and ``{predictor}.{A}_sum`` both hold that aggregate (m), so that
+    :func:`within_instant` ranks the worst and the total truth by the same value. Needs the
+    columns ``{predictor}_max`` and ``{predictor}_sum``; returns a copy."""
+    out = per_candidate.copy()
+    top, total = out[f"{predictor}_max"], out[f"{predictor}_sum"]
+    forms = {"max": top, "sum": total}
+    for w in sum_weights:
+        if not w >= 0:
+            raise ValueError(f"a sum weight must be >= 0, not {w!r}")
+        forms[f"max+{w:g}sum"] = top + w * total
+    for name, value in forms.items():
+        out[f"{predictor}.{name}_max"] = value
+        out[f"{predictor}.{name}_sum"] = value
+    return out
+
+
 __all__ = [
+    "aggregate_forms",
     "fork_disturbance",
     "inverse_min_distance",
     "inverse_time_to_collision",

@@ -20,7 +20,7 @@ from mipcli.planning.triangulation import TriangulationConfig
 
 AwarenessSource = Literal["given", "estimate", "all"]
 WassersteinMode = Literal["argmax", "exact", "mean"]
-IDPAggregate = Literal["max", "sum"]
+IDPAggregate = Literal["max", "sum", "max_sum"]
 RobotTerm = Literal["graded", "indicator"]
 
 
@@ -139,7 +139,9 @@ class IDPConfig:
     paper's deterministic form), ``"exact"`` (discrete W1 by optimal transport) or ``"mean"``
     (mean over the horizon of the distance between the TID's and the PID's expected positions:
     W1's lower bound, by Jensen's inequality). ``aggregate``: a candidate's IDP is ``"max"`` over
-    pedestrians of W_i (the paper's) or their ``"sum"`` (the total disturbance). ``awareness``:
+    pedestrians of W_i (the paper's), their ``"sum"`` (the total disturbance) or ``"max_sum"``, the
+    max plus ``sum_weight`` times the sum (the worst-off person first, the others' total next).
+    ``awareness``:
     ``"given"`` uses the observation's flags, ``"estimate"`` the body-heading / gaze test of
     section "Cognition of Robotic Presence" (``awareness_*`` parameters), ``"all"`` treats everyone
     as aware. ``precision`` is the float type of the IBR products (float32 halves their cost; the
@@ -170,6 +172,7 @@ class IDPConfig:
     active_fraction: float = 1.0
     wasserstein: WassersteinMode = "exact"
     aggregate: IDPAggregate = "max"
+    sum_weight: float = 0.5
     tie_tolerance: float = 1e-9
     awareness: AwarenessSource = "given"
     awareness_range: float = 10.0
@@ -188,6 +191,8 @@ class IDPConfig:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.max_rounds < 1:
             raise ValueError(f"max_rounds must be at least 1, got {self.max_rounds}")
+        if not self.sum_weight >= 0.0:
+            raise ValueError(f"sum_weight must be >= 0, got {self.sum_weight}")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -1521,14 +1521,17 @@ def _w1_bounds(nid: NIDSamples, q: np.ndarray, p: np.ndarray, kk: np.ndarray, ii
     return lower, (np.abs(diff) * radius[ii]).sum(axis=1)
 
 
-def idp_values(W: np.ndarray, aggregate: str = "max") -> np.ndarray:
-    """IDP_k = max_i W_i (``aggregate = "max"``, the paper's) or sum_i W_i (``"sum"``, the total
-    disturbance), 0 with no pedestrians, ignoring NaN (skipped) entries."""
+def idp_values(W: np.ndarray, aggregate: str = "max", *, sum_weight: float = 0.5) -> np.ndarray:
+    """IDP_k (m) of each candidate k from its pedestrians' W_ki (m): ``"max"``, max_i W_ki (the
+    paper's); ``"sum"``, sum_i W_ki (the total disturbance); ``"max_sum"``, max_i W_ki +
+    ``sum_weight`` * sum_i W_ki. 0 with no pedestrians; NaN (skipped) entries count as 0."""
     if W.shape[1] == 0:
         return np.zeros(W.shape[0])
     clean = np.where(np.isnan(W), 0.0, W)
     if aggregate == "sum":
         return clean.sum(axis=1)
+    if aggregate == "max_sum":
+        return clean.max(axis=1) + sum_weight * clean.sum(axis=1)
     if aggregate != "max":
         raise ValueError(f"unknown IDP aggregate {aggregate!r}")
     return clean.max(axis=1)

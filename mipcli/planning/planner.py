@@ -399,7 +399,7 @@ class Planner:
                 pid_stats = model.pid_group_stats()
                 # A sum needs every pedestrian's exact W1; the max may skip those bounded below it.
                 W, a_tid = idp_mod.wasserstein(model, tid, only_max=cfg.idp.aggregate == "max")
-                idp[alive] = idp_mod.idp_values(W, cfg.idp.aggregate)
+                idp[alive] = idp_mod.idp_values(W, cfg.idp.aggregate, sum_weight=cfg.idp.sum_weight)
                 W_all[alive] = W
                 # An unaware person's late reaction counts as disturbance, but the robot may not rely
                 # on it to clear its way: the post-check sees their robot-absent (PID) argmax.
@@ -613,7 +613,7 @@ def score_trajectory(observation: Observation, trajectory: Trajectory,
     idp_value = 0.0
     if len(crowd):
         _, forms = individual_disturbances(observation, rxy[None], cfg)
-        idp_value = float(idp_mod.idp_values(forms[cfg.idp.wasserstein], cfg.idp.aggregate)[0])
+        idp_value = float(idp_mod.idp_values(forms[cfg.idp.wasserstein], cfg.idp.aggregate, sum_weight=cfg.idp.sum_weight)[0])
     t = np.asarray(trajectory.t, dtype=float)
     t_end = observation.time + times[-1]
     if t.size >= 2:

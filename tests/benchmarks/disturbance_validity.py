@@ -49,6 +49,7 @@ import pandas as pd
 
 from mipcli.config import load_config, section
 from mipcli.metrics.validity import (
+    aggregate_forms,
     auc,
     cluster_bootstrap,
     fork_disturbance,
@@ -58,7 +59,7 @@ from mipcli.metrics.validity import (
     within_instant,
 )
 from mipcli.planning.candidates import time_grid
-from mipcli.planning.config import planner_config
+from mipcli.planning.config import IDPConfig, planner_config
 from mipcli.planning.idp import AwarenessMemory
 from mipcli.planning.planner import awareness_flags, individual_disturbances
 from mipcli.policies import make_policy
@@ -265,11 +266,24 @@ def predictors_of(peds: pd.DataFrame, cands: pd.DataFrame) -> tuple[str, ...]:
     return PREDICTORS + tuple(sorted(names))
 
 
-def summarise(peds: pd.DataFrame, cands: pd.DataFrame, *, boot: int) -> pd.DataFrame:
-    """One row per (unit, figure, predictor): estimate and 95 % interval (episode clusters)."""
+AGGREGATED = ("w_exact", "inv_distance")  # the planner's default form and the distance rule
+
+
+def summarise(peds: pd.DataFrame, cands: pd.DataFrame, *, boot: int, sum_weights: tuple[float, ...] = (IDPConfig().sum_weight,)) -> pd.DataFrame:
+    """One row per (unit, figure, predictor): estimate and 95 % interval (episode clusters).
+    Between candidates, the predictors of :data:`AGGREGATED` are also judged in every aggregate
+    form against both truths (``w_exact.sum`` ranking the worst pedestrian, ...; the candidate
+    choice of ``planner.idp.aggregate``), with ``max+{w}sum`` for each of ``sum_weights``."""
     rows = []
     predictors = predictors_of(peds, cands)
     compared = tuple(p for p in predictors if p.startswith("w_"))
+    cross: tuple[str, ...] = ()
+    if not cands.empty:
+        for p in AGGREGATED:
+            cands = aggregate_forms(cands, p, sum_weights=sum_weights)
+        cross = tuple(c[:-4] for c in cands.columns if c.endswith("_max") and "." in c and c.split(".")[0] in AGGREGATED)
+    cand_predictors = predictors + cross
+    cand_compared = compared + tuple(c for c in cross if c.startswith("w_"))
 
     def add(unit, figure, predictor, frame, statistic):
         est, lo, hi = cluster_bootstrap(frame, statistic, cluster="episode", n=boot)
@@ -289,8 +303,8 @@ def summarise(peds: pd.DataFrame, cands: pd.DataFrame, *, boot: int) -> pd.DataF
                      "estimate": float((peds["truth"] > DISTURBED_M).mean()), "low": np.nan, "high": np.nan, "n": len(peds)})
     if not cands.empty:
         for agg in ("max", "sum"):
-            table = within_instant(cands, truth=f"truth_{agg}", predictors=[f"{p}_{agg}" for p in predictors])
-            for p in predictors:
+            table = within_instant(cands, truth=f"truth_{agg}", predictors=[f"{p}_{agg}" for p in cand_predictors])
+            for p in cand_predictors:
                 part = table[table["predictor"] == f"{p}_{agg}"].dropna(subset=["rho"])
                 for figure, column in (("within-instant rho", "rho"), ("picks the least disturbing", "best"),
                                        ("regret (m)", "regret_m")):
@@ -300,7 +314,7 @@ def summarise(peds: pd.DataFrame, cands: pd.DataFrame, *, boot: int) -> pd.DataF
             wide.columns = [f"{a}|{b}" for a, b in wide.columns]
             wide = wide.reset_index()
             base = f"inv_distance_{agg}"
-            for p in compared:
+            for p in cand_compared:
                 name = f"{p}_{agg}"
                 pair = wide.dropna(subset=[f"rho|{name}", f"rho|{base}"])
                 add(f"candidate ({agg})", "rho minus the distance predictor's", p, pair,
@@ -358,6 +372,8 @@ def main() -> None:
     ap.add_argument("--summarise", action="store_true", help="only summarise the tables already in --out")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="planner.KEY=VALUE",
                     help="planner override for the planner that drives and predicts (repeatable)")
+    ap.add_argument("--sum-weight", dest="sum_weights", type=float, action="append", default=None, metavar="W",
+                    help="judge the candidate aggregate max + W sum too (repeatable; default the planner's idp.sum_weight)")
     ap.add_argument("--variant", action="append", default=[], metavar="'NAME planner.KEY=VALUE ...'",
                     help="an extra exact-W1 predictor column w_exact@NAME from this planner configuration, "
                          "the default planner driving (repeatable)")
@@ -379,7 +395,7 @@ def main() -> None:
                       cap=args.candidates, out=args.out, planner=planner, variants=variants)
     peds.to_csv(args.out / "per_pedestrian.csv", index=False)
     cands.to_csv(args.out / "per_candidate.csv", index=False)
-    summary = summarise(peds, cands, boot=args.boot)
+    summary = summarise(peds, cands, boot=args.boot, sum_weights=tuple(args.sum_weights or (IDPConfig().sum_weight,)))
     summary.to_csv(args.out / "summary.csv", index=False)
     plot(peds, summary, args.out / "validity.png")
     print(f"# --set {' '.join(args.overrides) or '(defaults)'}; variants: {'; '.join(args.variant) or 'none'}")
