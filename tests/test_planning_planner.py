@@ -329,3 +329,18 @@ def test_max_sum_aggregate_is_the_worst_plus_a_share_of_the_total():
     assert (W[scored] > 0).sum(axis=1).max() >= 2  # some candidate disturbs more than one walker
     chosen_idp, _ = score_trajectory(obs, decision.trajectory, cfg)
     assert decision.candidates.iloc[decision.chosen].idp == pytest.approx(chosen_idp, abs=1e-9)
+
+
+def test_max_sum_counts_the_people_the_max_skips_at_their_lower_bound_unless_exact_sum():
+    crowd = _crowd([[4.0, 0.4], [4.5, -0.5], [6.0, 0.0], [5.0, 1.2]], [[-1.0, 0.0], [-1.0, 0.0], [-0.8, 0.0], [-1.0, -0.2]],
+                   aware=[True] * 4)
+    obs = _obs(crowd, v=0.8)
+    base = replace(NO_FDP.idp, aggregate="max_sum", sum_weight=0.5)
+    fast = Planner(replace(NO_FDP, idp=base), UNICYCLE).plan(obs)
+    exact = Planner(replace(NO_FDP, idp=replace(base, exact_sum=True)), UNICYCLE).plan(obs)
+    scored = fast.candidates.idp.notna().to_numpy()
+    # The max is exact either way; the fast sum is a lower bound of the exact one.
+    np.testing.assert_allclose(fast.per_pedestrian_w.max(axis=1)[scored], exact.per_pedestrian_w.max(axis=1)[scored],
+                               atol=1e-12)
+    assert (fast.per_pedestrian_w[scored] <= exact.per_pedestrian_w[scored] + 1e-9).all()
+    assert (fast.per_pedestrian_w[scored] < exact.per_pedestrian_w[scored] - 1e-6).any()

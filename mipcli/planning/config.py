@@ -140,7 +140,10 @@ class IDPConfig:
     (mean over the horizon of the distance between the TID's and the PID's expected positions:
     W1's lower bound, by Jensen's inequality). ``aggregate``: a candidate's IDP is ``"max"`` over
     pedestrians of W_i (the paper's), their ``"sum"`` (the total disturbance) or ``"max_sum"``, the
-    max plus ``sum_weight`` times the sum (the worst-off person first, the others' total next).
+    max plus ``sum_weight`` times the sum (the worst-off person first, the others' total next); with
+    ``max_sum`` and ``exact_sum`` false the people whose W1 bound is below the running max count in
+    the sum at their lower bound (the max's cost, exact max), with ``exact_sum`` every touched
+    person's W1 is solved (about 9 times the Wasserstein cost at 30 people).
     ``awareness``:
     ``"given"`` uses the observation's flags, ``"estimate"`` the body-heading / gaze test of
     section "Cognition of Robotic Presence" (``awareness_*`` parameters), ``"all"`` treats everyone
@@ -173,6 +176,7 @@ class IDPConfig:
     wasserstein: WassersteinMode = "exact"
     aggregate: IDPAggregate = "max"
     sum_weight: float = 0.5
+    exact_sum: bool = False
     tie_tolerance: float = 1e-9
     awareness: AwarenessSource = "given"
     awareness_range: float = 10.0

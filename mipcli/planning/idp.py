@@ -1537,6 +1537,12 @@ def idp_values(W: np.ndarray, aggregate: str = "max", *, sum_weight: float = 0.5
     return clean.max(axis=1)
 
 
+def skips_below_max(config: IDPConfig) -> bool:
+    """Whether the exact W1 may skip the people whose upper bound is below the running max
+    (:func:`wasserstein` with ``only_max``): for the max, and for ``max_sum`` unless ``exact_sum``."""
+    return config.aggregate == "max" or (config.aggregate == "max_sum" and not config.exact_sum)
+
+
 def robot_threshold(config: IDPConfig, collision_distance: float) -> float:
     """th_robot = robot radius + pedestrian radius + safety margin (the collision distance) +
     ``robot_margin``, m."""

@@ -397,8 +397,9 @@ class Planner:
                 for key, value in tid.candidate_stats().items():
                     ibr[key][alive] = value
                 pid_stats = model.pid_group_stats()
-                # A sum needs every pedestrian's exact W1; the max may skip those bounded below it.
-                W, a_tid = idp_mod.wasserstein(model, tid, only_max=cfg.idp.aggregate == "max")
+                # A sum needs every pedestrian's exact W1; the max may skip those bounded below it,
+                # and so may max_sum unless exact_sum, the skipped at their lower bound.
+                W, a_tid = idp_mod.wasserstein(model, tid, only_max=idp_mod.skips_below_max(cfg.idp))
                 idp[alive] = idp_mod.idp_values(W, cfg.idp.aggregate, sum_weight=cfg.idp.sum_weight)
                 W_all[alive] = W
                 # An unaware person's late reaction counts as disturbance, but the robot may not rely
@@ -563,7 +564,8 @@ class Planner:
 
 def individual_disturbances(observation: Observation, robot_xy: np.ndarray, config: PlannerConfig | None = None,
                             modes: tuple[str, ...] | None = None,
-                            aware: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+                            aware: np.ndarray | None = None,
+                            as_planner: bool = False) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Per-pedestrian predicted disturbance W_i (m) of K robot paths in ``observation``.
 
     ``robot_xy`` (K, T+1, 2) m on the planner's time grid (observation.time + dt k, k = 0..T).
@@ -573,6 +575,9 @@ def individual_disturbances(observation: Observation, robot_xy: np.ndarray, conf
     TID mean path from the PID mean path, W1's lower bound). ``aware`` (one flag per row of
     ``observation.crowd``) replaces the awareness the robot term uses (e.g. a planner's
     :class:`mipcli.planning.idp.AwarenessMemory` flags); default: :func:`awareness_flags` of now.
+    Every touched person's exact W1 is solved unless ``as_planner``: then the people the planner's
+    aggregate skips hold their lower bound, as in its candidate table
+    (:func:`mipcli.planning.idp.skips_below_max`).
     """
     cfg = config or PlannerConfig()
     crowd, _ = _finite_crowd(observation.crowd)
@@ -593,7 +598,8 @@ def individual_disturbances(observation: Observation, robot_xy: np.ndarray, conf
     costs = idp_mod.robot_costs(nid, robot_xy[:, 1:], config=cfg.idp, aware=aware,
                                 threshold=idp_mod.robot_threshold(cfg.idp, observation.robot_model.collision_distance))
     tid = idp_mod.solve_tid(model, robot=costs)
-    return np.asarray(crowd.ids), {mode: idp_mod.wasserstein(model, tid, mode=mode, only_max=False)[0] for mode in modes}
+    only_max = as_planner and idp_mod.skips_below_max(cfg.idp)
+    return np.asarray(crowd.ids), {mode: idp_mod.wasserstein(model, tid, mode=mode, only_max=only_max)[0] for mode in modes}
 
 
 def score_trajectory(observation: Observation, trajectory: Trajectory,
@@ -602,7 +608,8 @@ def score_trajectory(observation: Observation, trajectory: Trajectory,
 
     IDP: the planner's NID (seeded by ``config.seed``), PID and the TID for the robot positions
     of ``trajectory`` at observation.time + k dt (held at its ends), Wasserstein per
-    ``config.idp.wasserstein``, max over pedestrians (m). FDP: from the trajectory's state at the
+    ``config.idp.wasserstein``, aggregated over pedestrians by ``config.idp.aggregate`` as the
+    planner does (m). FDP: from the trajectory's state at the
     end of the horizon to the goal (0 when FDP is disabled or there is no flow map)."""
     cfg = config or PlannerConfig()
     goal = _check_observation(observation)
@@ -612,7 +619,7 @@ def score_trajectory(observation: Observation, trajectory: Trajectory,
     rxy = robot_positions_on_grid(trajectory, observation.time, times)
     idp_value = 0.0
     if len(crowd):
-        _, forms = individual_disturbances(observation, rxy[None], cfg)
+        _, forms = individual_disturbances(observation, rxy[None], cfg, as_planner=True)
         idp_value = float(idp_mod.idp_values(forms[cfg.idp.wasserstein], cfg.idp.aggregate, sum_weight=cfg.idp.sum_weight)[0])
     t = np.asarray(trajectory.t, dtype=float)
     t_end = observation.time + times[-1]
