@@ -139,6 +139,9 @@ def test_the_unswept_method_is_the_default_values_point_over_the_sweeps_scenario
     # A key without a known default (a policy table of another policy) gets no baseline point.
     assert A.default_value("planner.w_idp", "orca") is None
     assert A.default_value("planner.candidates.horizon", "mip") == 4.0
+    # The default's value gets its tick beside the swept ones (1.2 between 1.0 and 1.5).
+    ax = A.rates_figure(numbers).axes[0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["1.0", "1.2", "1.5", "2.0"]
 
 
 def test_a_product_sweep_gives_one_series_per_value_of_the_other_parameter():

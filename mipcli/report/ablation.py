@@ -357,7 +357,12 @@ def rates_figure(numbers: pd.DataFrame) -> Figure:
                             mfc="white", color=colour, capsize=3)
         if _baseline_note(data) and numeric:
             ax.plot([], [], "D", mfc="white", color="0.3", label=_baseline_note(data))
-        ax.set_xticks(x, [_tick(v, data["parameter"].iloc[0]) for v in values])
+        ticks = list(zip(x, values))
+        base = data[data["point"] == "baseline"]
+        if len(base) and numeric and float(base["value"].iloc[0]) not in set(map(float, x)):
+            ticks.append((float(base["value"].iloc[0]), base["value"].iloc[0]))  # the hollow marker's value
+        ticks.sort(key=lambda tv: float(tv[0]))
+        ax.set_xticks([t for t, _ in ticks], [_tick(v, data["parameter"].iloc[0]) for _, v in ticks])
         ax.set_ylim(-3, 103)
         ax.set_ylabel("rate (%)")
         _panel_title(ax, data)
