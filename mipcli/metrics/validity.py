@@ -151,27 +151,32 @@ def within_instant(per_candidate: pd.DataFrame, *, truth: str, predictors: list[
     return pd.DataFrame(rows)
 
 
+def aggregate_names(predictor: str, sum_weights: tuple[float, ...] = ()) -> tuple[str, ...]:
+    """The rankings :func:`aggregate_forms` adds for ``predictor``: ``{predictor}.max``,
+    ``{predictor}.sum`` and ``{predictor}.max+{w}sum`` for each weight."""
+    return (f"{predictor}.max", f"{predictor}.sum") + tuple(f"{predictor}.max+{w:g}sum" for w in sum_weights)
+
+
 def aggregate_forms(per_candidate: pd.DataFrame, predictor: str, *, sum_weights: tuple[float, ...] = ()) -> pd.DataFrame:
     """``per_candidate`` with one ranking per aggregate of ``predictor``, each usable against
-    either truth: for A in max, sum and every ``max+{w}sum`` (max_i + w sum_i), the columns
-    ``{predictor}.{A}_max`` and ``{predictor}.{A}_sum`` both hold that aggregate (m), so that
-    :func:`within_instant` ranks the worst and the total truth by the same value. Needs the
-    columns ``{predictor}_max`` and ``{predictor}_sum``; returns a copy."""
+    either truth: for each name N of :func:`aggregate_names` (max_i, sum_i, max_i + w sum_i), the
+    columns ``N_max`` and ``N_sum`` both hold that aggregate (m), so that :func:`within_instant`
+    ranks the worst and the total truth by the same value. Needs the columns ``{predictor}_max``
+    and ``{predictor}_sum``; returns a copy."""
+    if any(not w >= 0 for w in sum_weights):
+        raise ValueError(f"a sum weight must be >= 0, not {sum_weights!r}")
     out = per_candidate.copy()
     top, total = out[f"{predictor}_max"], out[f"{predictor}_sum"]
-    forms = {"max": top, "sum": total}
-    for w in sum_weights:
-        if not w >= 0:
-            raise ValueError(f"a sum weight must be >= 0, not {w!r}")
-        forms[f"max+{w:g}sum"] = top + w * total
-    for name, value in forms.items():
-        out[f"{predictor}.{name}_max"] = value
-        out[f"{predictor}.{name}_sum"] = value
+    values = [top, total] + [top + w * total for w in sum_weights]
+    for name, value in zip(aggregate_names(predictor, sum_weights), values):
+        out[f"{name}_max"] = value
+        out[f"{name}_sum"] = value
     return out
 
 
 __all__ = [
     "aggregate_forms",
+    "aggregate_names",
     "fork_disturbance",
     "inverse_min_distance",
     "inverse_time_to_collision",

@@ -1521,7 +1521,7 @@ def _w1_bounds(nid: NIDSamples, q: np.ndarray, p: np.ndarray, kk: np.ndarray, ii
     return lower, (np.abs(diff) * radius[ii]).sum(axis=1)
 
 
-def idp_values(W: np.ndarray, aggregate: str = "max", *, sum_weight: float = 0.5) -> np.ndarray:
+def idp_values(W: np.ndarray, aggregate: str = "max", *, sum_weight: float = IDPConfig.sum_weight) -> np.ndarray:
     """IDP_k (m) of each candidate k from its pedestrians' W_ki (m): ``"max"``, max_i W_ki (the
     paper's); ``"sum"``, sum_i W_ki (the total disturbance); ``"max_sum"``, max_i W_ki +
     ``sum_weight`` * sum_i W_ki. 0 with no pedestrians; NaN (skipped) entries count as 0."""

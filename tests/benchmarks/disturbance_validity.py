@@ -50,6 +50,7 @@ import pandas as pd
 from mipcli.config import load_config, section
 from mipcli.metrics.validity import (
     aggregate_forms,
+    aggregate_names,
     auc,
     cluster_bootstrap,
     fork_disturbance,
@@ -269,19 +270,21 @@ def predictors_of(peds: pd.DataFrame, cands: pd.DataFrame) -> tuple[str, ...]:
 AGGREGATED = ("w_exact", "inv_distance")  # the planner's default form and the distance rule
 
 
-def summarise(peds: pd.DataFrame, cands: pd.DataFrame, *, boot: int, sum_weights: tuple[float, ...] = (IDPConfig().sum_weight,)) -> pd.DataFrame:
+def summarise(peds: pd.DataFrame, cands: pd.DataFrame, *, boot: int, sum_weights: tuple[float, ...] | None = None) -> pd.DataFrame:
     """One row per (unit, figure, predictor): estimate and 95 % interval (episode clusters).
     Between candidates, the predictors of :data:`AGGREGATED` are also judged in every aggregate
     form against both truths (``w_exact.sum`` ranking the worst pedestrian, ...; the candidate
-    choice of ``planner.idp.aggregate``), with ``max+{w}sum`` for each of ``sum_weights``."""
+    choice of ``planner.idp.aggregate``), with ``max+{w}sum`` for each of ``sum_weights``
+    (default: the planner's ``idp.sum_weight``)."""
     rows = []
     predictors = predictors_of(peds, cands)
     compared = tuple(p for p in predictors if p.startswith("w_"))
+    weights = tuple(sum_weights) if sum_weights else (IDPConfig().sum_weight,)
     cross: tuple[str, ...] = ()
     if not cands.empty:
         for p in AGGREGATED:
-            cands = aggregate_forms(cands, p, sum_weights=sum_weights)
-        cross = tuple(c[:-4] for c in cands.columns if c.endswith("_max") and "." in c and c.split(".")[0] in AGGREGATED)
+            cands = aggregate_forms(cands, p, sum_weights=weights)
+        cross = tuple(name for p in AGGREGATED for name in aggregate_names(p, weights))
     cand_predictors = predictors + cross
     cand_compared = compared + tuple(c for c in cross if c.startswith("w_"))
 
@@ -395,7 +398,7 @@ def main() -> None:
                       cap=args.candidates, out=args.out, planner=planner, variants=variants)
     peds.to_csv(args.out / "per_pedestrian.csv", index=False)
     cands.to_csv(args.out / "per_candidate.csv", index=False)
-    summary = summarise(peds, cands, boot=args.boot, sum_weights=tuple(args.sum_weights or (IDPConfig().sum_weight,)))
+    summary = summarise(peds, cands, boot=args.boot, sum_weights=args.sum_weights)
     summary.to_csv(args.out / "summary.csv", index=False)
     plot(peds, summary, args.out / "validity.png")
     print(f"# --set {' '.join(args.overrides) or '(defaults)'}; variants: {'; '.join(args.variant) or 'none'}")
