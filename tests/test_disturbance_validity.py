@@ -155,6 +155,7 @@ def test_benchmark_summarises_model_variants_beside_the_predictors():
         for c in range(6):
             rows.append({"episode": "abcd"[k % 4], "instant": k, "truth_max": t[c], "truth_sum": 2 * t[c],
                          "w_exact@v_max": t[c], "w_exact@v_sum": 2 * t[c],
+                         "w_planner@f_max": t[c], "w_planner@f_sum": -t[c],
                          **{f"{p}_{a}": rng.random() for p in bench.PREDICTORS for a in ("max", "sum")}})
     summary = bench.summarise(peds, pd.DataFrame(rows), boot=20)
     v = summary[summary.predictor == "w_exact@v"].set_index(["unit", "figure"])["estimate"]
@@ -166,6 +167,12 @@ def test_benchmark_summarises_model_variants_beside_the_predictors():
     cross = summary[summary.predictor == "w_exact.max+0.5sum"].set_index(["unit", "figure"])["estimate"]
     assert ("candidate (sum)", "regret minus the distance predictor's (m)") in cross.index
     assert "inv_distance.sum" in set(summary.predictor)
+    # A variant's planner view is judged in every aggregate: its max ranks both truths perfectly,
+    # its sum (here the negative truth) backwards, and max + 0.5 sum still in order.
+    fast = summary.set_index(["predictor", "unit", "figure"])["estimate"]
+    assert fast["w_planner@f.max", "candidate (sum)", "within-instant rho"] == pytest.approx(1.0)
+    assert fast["w_planner@f.sum", "candidate (max)", "within-instant rho"] == pytest.approx(-1.0)
+    assert fast["w_planner@f.max+0.5sum", "candidate (max)", "regret (m)"] == pytest.approx(0.0)
 
 
 def test_aggregate_forms_rank_both_truths_by_one_aggregate():

@@ -24,7 +24,10 @@ intervals clustered by episode (and by instant for within-instant figures), and 
 change too). ``--variant "NAME planner.idp.KEY=VALUE ..."`` (repeatable) adds the exact-W1
 predictor of another planner configuration as the column ``w_exact@NAME``, computed on the same
 instants and candidates as the default's while the default planner drives: a paired comparison of
-model variants at the cost of one more IDP evaluation per instant. The per-pedestrian table also
+model variants at the cost of one more IDP evaluation per instant. When the variant's aggregate
+skips people below the running max (``idp.aggregate = "max_sum"`` without ``exact_sum``), the
+column ``w_planner@NAME`` holds what that planner aggregates (the skipped people at their lower
+bound), and the candidate tables judge it in every aggregate form too. The per-pedestrian table also
 carries diagnostics that no predictor sees: the simulator's true awareness at the instant
 (``sim_aware0``) and at any step of the horizon (``sim_aware_any``), whether the person is
 ``distracted``, and the closest actual centre distance to the robot over the horizon
@@ -61,7 +64,7 @@ from mipcli.metrics.validity import (
 )
 from mipcli.planning.candidates import time_grid
 from mipcli.planning.config import IDPConfig, planner_config
-from mipcli.planning.idp import AwarenessMemory
+from mipcli.planning.idp import AwarenessMemory, skips_below_max
 from mipcli.planning.planner import awareness_flags, individual_disturbances
 from mipcli.policies import make_policy
 from mipcli.robot import UNICYCLE
@@ -144,9 +147,8 @@ class Collector:
         paths = np.asarray(decision.candidate_xy)[picked]
         ids, forms = individual_disturbances(obs, paths, cfg, modes=FORMS, aware=aware_by[None])
         for name, vcfg in self.variants.items():
-            vids, vforms = individual_disturbances(obs, paths, vcfg, modes=("exact",), aware=aware_by[name])
-            assert np.array_equal(vids, ids)
-            forms[f"exact@{name}"] = vforms["exact"]
+            vforms = _variant_forms(obs, paths, vcfg, name, aware_by[name], ids)
+            forms.update(vforms)
         observed = {int(i): k for k, i in enumerate(np.asarray(obs.crowd.ids))}
         people = [int(i) for i in ids if int(i) in fork_col]
         if not people:
@@ -177,6 +179,19 @@ class Collector:
             "fork_col": fork_col, "ped_xy": ped_xy, "ped_v": ped_v, "grid": grid, "cols": cols,
             "aware": np.asarray(obs.crowd.aware, bool)[[observed[i] for i in people]], "aware_by": aware_by,
         })
+
+
+def _variant_forms(obs, paths: np.ndarray, cfg, name: str, aware, ids: np.ndarray | None = None) -> dict:
+    """{"exact@NAME": every touched person's W1} of a variant configuration and, when its aggregate
+    skips people below the running max (:func:`mipcli.planning.idp.skips_below_max`),
+    {"planner@NAME": the values its planner aggregates}: the skipped people at their lower bound."""
+    vids, vforms = individual_disturbances(obs, paths, cfg, modes=("exact",), aware=aware)
+    assert ids is None or np.array_equal(vids, ids)
+    out = {f"exact@{name}": vforms["exact"]}
+    if skips_below_max(cfg.idp):
+        out[f"planner@{name}"] = individual_disturbances(obs, paths, cfg, modes=("exact",), aware=aware,
+                                                         as_planner=True)[1]["exact"]
+    return out
 
 
 def _flag_of(ids: np.ndarray, frame_ids: np.ndarray, flags: np.ndarray) -> np.ndarray:
@@ -215,8 +230,7 @@ def _driven_rows(collector: Collector, ep, collision: float) -> list[dict]:
         aware_by = item["aware_by"]
         _, forms = individual_disturbances(item["obs"], path[None], cfg, modes=FORMS, aware=aware_by[None])
         for name, vcfg in collector.variants.items():
-            forms[f"exact@{name}"] = individual_disturbances(item["obs"], path[None], vcfg, modes=("exact",),
-                                                             aware=aware_by[name])[1]["exact"]
+            forms.update(_variant_forms(item["obs"], path[None], vcfg, name, aware_by[name]))
         rel = grid[1:]
         values = {f"w_{m}": forms[m][0, item["cols"]] for m in forms}
         values["inv_distance"] = inverse_min_distance(item["ped_xy"], item["ped_v"], path[1:], rel)
@@ -260,14 +274,23 @@ def run(scenarios, episodes: int, *, duration: float | None, every: float, seed0
     return pd.DataFrame(peds), pd.DataFrame(cands)
 
 
+VARIANT_PREFIXES = ("w_exact@", "w_planner@")
+
+
 def predictors_of(peds: pd.DataFrame, cands: pd.DataFrame) -> tuple[str, ...]:
-    """The standard predictors and the ``w_exact@NAME`` variant columns of the tables."""
-    names = {c for c in peds.columns if c.startswith("w_exact@")}
-    names |= {c[:-4] for c in cands.columns if c.startswith("w_exact@") and c.endswith("_max")}
+    """The standard predictors and the variant columns (``w_exact@NAME``, ``w_planner@NAME``) of the tables."""
+    names = {c for c in peds.columns if c.startswith(VARIANT_PREFIXES)}
+    names |= {c[:-4] for c in cands.columns if c.startswith(VARIANT_PREFIXES) and c.endswith("_max")}
     return PREDICTORS + tuple(sorted(names))
 
 
 AGGREGATED = ("w_exact", "inv_distance")  # the planner's default form and the distance rule
+
+
+def aggregated_of(predictors: tuple[str, ...]) -> tuple[str, ...]:
+    """The predictors judged in every aggregate form: :data:`AGGREGATED` and each variant's
+    planner view (``w_planner@NAME``, whose sum is the one its planner adds to the max)."""
+    return AGGREGATED + tuple(p for p in predictors if p.startswith("w_planner@"))
 
 
 def summarise(peds: pd.DataFrame, cands: pd.DataFrame, *, boot: int, sum_weights: tuple[float, ...] | None = None) -> pd.DataFrame:
@@ -282,9 +305,10 @@ def summarise(peds: pd.DataFrame, cands: pd.DataFrame, *, boot: int, sum_weights
     weights = tuple(sum_weights) if sum_weights else (IDPConfig().sum_weight,)
     cross: tuple[str, ...] = ()
     if not cands.empty:
-        for p in AGGREGATED:
+        aggregated = aggregated_of(predictors)
+        for p in aggregated:
             cands = aggregate_forms(cands, p, sum_weights=weights)
-        cross = tuple(name for p in AGGREGATED for name in aggregate_names(p, weights))
+        cross = tuple(name for p in aggregated for name in aggregate_names(p, weights))
     cand_predictors = predictors + cross
     cand_compared = compared + tuple(c for c in cross if c.startswith("w_"))
 
@@ -295,11 +319,11 @@ def summarise(peds: pd.DataFrame, cands: pd.DataFrame, *, boot: int, sum_weights
                      "low_by_instant": lo_i, "high_by_instant": hi_i, "n": len(frame)})
 
     if not peds.empty:
-        for p in predictors:
+        for p in (p for p in predictors if p in peds):
             add("pedestrian-instant", "spearman rho", p, peds, lambda f, p=p: spearman(f[p], f["truth"]))
             add("pedestrian-instant", f"AUC (truth > {DISTURBED_M} m)", p, peds,
                 lambda f, p=p: auc(f[p], f["truth"] > DISTURBED_M))
-        for p in compared:
+        for p in (p for p in compared if p in peds):
             add("pedestrian-instant", "rho minus the distance predictor's", p, peds,
                 lambda f, p=p: spearman(f[p], f["truth"]) - spearman(f["inv_distance"], f["truth"]))
         rows.append({"unit": "pedestrian-instant", "figure": f"share truly disturbed (> {DISTURBED_M} m)", "predictor": "",
@@ -379,7 +403,8 @@ def main() -> None:
                     help="judge the candidate aggregate max + W sum too (repeatable; default the planner's idp.sum_weight)")
     ap.add_argument("--variant", action="append", default=[], metavar="'NAME planner.KEY=VALUE ...'",
                     help="an extra exact-W1 predictor column w_exact@NAME from this planner configuration, "
-                         "the default planner driving (repeatable)")
+                         "the default planner driving (repeatable); when its idp.aggregate skips people "
+                         "below the max, also w_planner@NAME: the values that planner aggregates")
     args = ap.parse_args()
     if any(not o.startswith("planner.") for o in args.overrides):
         raise SystemExit("--set takes planner.KEY=VALUE overrides only")
