@@ -1,0 +1,39 @@
+"""The speed-profile benchmark script on the bundled logs (tests/benchmarks/speed_profile.py)."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _module():
+    path = ROOT / "tests" / "benchmarks" / "speed_profile.py"
+    spec = importlib.util.spec_from_file_location("speed_profile_benchmark", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_straight_driver_is_at_its_logged_top_speed_and_a_social_force_robot_in_a_counterflow_is_not():
+    bench = _module()
+    straight = bench.profile(str(ROOT / "fixtures" / "nc_small.mcap"))
+    assert straight["policy"] == "straight"
+    assert straight["max_speed"] == pytest.approx(1.2)  # from the log's provenance
+    assert straight["at_cap"] > 0.6 and straight["standing"] < 0.05
+    assert straight["mean_mps"] <= 1.2 + 1e-9
+    blocked = bench.profile(str(ROOT / "fixtures" / "nc_counterfactual.mcap"))
+    assert blocked["at_cap"] == 0.0 and blocked["standing"] > 0.4
+    assert blocked["p90_mps"] < straight["p90_mps"]
+
+
+def test_the_top_speed_comes_from_the_last_provenance_step_that_names_one():
+    bench = _module()
+
+    class Reader:
+        provenance = [{"params": {"robot": {"max_speed": 1.5}}}, {"params": {"seed": 3}}]
+
+    assert bench.top_speed(Reader(), 1.2) == 1.5
+    Reader.provenance = []
+    assert bench.top_speed(Reader(), 1.2) == 1.2
