@@ -7,7 +7,7 @@ log's provenance, else the robot model's). One row per (scenario, policy; a ``mi
 label such as ``mip@robot.max_speed=1.5``) with the means over its
 episodes; a top-speed sweep whose robot is rarely at its cap is limited by the crowd, not the cap.
 
-    python tests/benchmarks/speed_profile.py 'A10-speed/episodes/FI-UT/*/ep*.mcap' 'C1/episodes/FI-UT/mip/ep*.mcap'
+    python tests/benchmarks/speed_profile.py 'A10-speed/episodes/FI-UT/*/ep*.mcap' 'C1-ut/episodes/FI-UT/mip/ep*.mcap'
 """
 
 from __future__ import annotations
