@@ -127,7 +127,7 @@ def test_the_script_prints_both_tables_and_fails_in_one_line_on_a_bad_folder(tmp
     assert bad.stderr.strip().count("\n") == 0 and "not a benchmark folder" in bad.stderr
 
 
-def test_policy_totals_give_outcome_shares_with_wilson_intervals_and_frontal_per_minute():
+def test_policy_totals_give_outcome_shares_with_wilson_intervals_and_frontal_per_minute_and_route():
     from mipcli.bench.paired import policy_totals
 
     rows = pd.DataFrame({
@@ -149,5 +149,30 @@ def test_policy_totals_give_outcome_shares_with_wilson_intervals_and_frontal_per
     assert up["goal_low"] == pytest.approx(4.56, abs=0.01) and up["goal_high"] == pytest.approx(69.94, abs=0.01)
     assert up["frontal_per_min"] == pytest.approx(12 / 2.0)  # 12 interactions in 2 minutes
     assert up["complete_ratio_pct"] == pytest.approx(55.0)
+    assert up["frontal_per_route"] == pytest.approx(12 / 2.2)  # 12 interactions over 2.2 routes completed
     flow = table.loc["with flow / open"]
     assert flow["goal_pct"] == 100.0 and flow["goal_high"] == 100.0 and flow["frontal_per_min"] == pytest.approx(1.0)
+
+
+def test_grid_totals_prints_frontal_interactions_per_route_completed_by_scenario(tmp_path, capsys):
+    import importlib.util
+
+    path = Path(__file__).parent / "benchmarks" / "grid_totals.py"
+    spec = importlib.util.spec_from_file_location("grid_totals_benchmark", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    scores = tmp_path / "scores.csv"
+    pd.DataFrame({
+        "scenario": ["NC-UT", "NC-UT", "FI-UT"], "policy": ["mip", "mip", "mip"], "success": [0, 0, 1],
+        "collisions_at_fault": [0, 0, 0], "collisions_not_at_fault": [0, 1, 0], "timeout": [1, 0, 0],
+        "complete_ratio_pct": [30.0, 10.0, 100.0], "frontal_interactions": [10, 2, 8],
+        "execution_time_s": [60.0, 20.0, 40.0], "freezing_count": [0, 0, 0], "idp_realised_mean": [0.5, 0.5, 0.5],
+    }).to_csv(scores, index=False)
+    assert module.main(["--by-scenario", str(scores)]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| NC-UT") or line.startswith("| FI-UT")]
+    cells = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")] for line in lines}
+    header = "rows | policy | episodes | goal | at fault | walked into | left | timeout | complete | frontal/ep | frontal/min | frontal/route".split(" | ")
+    route = header.index("frontal/route") + 1
+    assert cells["NC-UT"][route] == "30.0"  # 12 interactions over 0.4 routes
+    assert cells["FI-UT"][route] == "8.0"
+    assert module.main([str(tmp_path / "missing.csv")]) == 1

@@ -142,9 +142,12 @@ def policy_totals(rows: pd.DataFrame, *, groups: pd.Series | None = None, confid
     episodes and the share of each outcome class (``goal``, ``at_fault``, ``walked_into``, %, with
     Wilson intervals ``*_low`` / ``*_high``); the counts of ``timeout`` and ``left_area``; the
     means of ``complete_ratio_pct`` (%), ``frontal_interactions`` and ``freezing_count`` (per
-    episode) and ``idp_realised_mean`` (m); and ``frontal_per_min``, the frontal interactions over
+    episode) and ``idp_realised_mean`` (m); ``frontal_per_min``, the frontal interactions over
     the minutes of episode (a policy that collides early has few per episode for the wrong
-    reason)."""
+    reason); and ``frontal_per_route``, the frontal interactions over the routes completed,
+    sum_e frontal_e / sum_e (complete_ratio_e / 100) (against a stream every metre gained meets
+    people face to face, so a policy that does not advance has few per episode for the wrong
+    reason too; NaN when nothing was completed)."""
     from mipcli.metrics.aggregate import wilson_interval
 
     labels = pd.Series("all", index=rows.index) if groups is None else pd.Series(groups, index=rows.index)
@@ -164,6 +167,10 @@ def policy_totals(rows: pd.DataFrame, *, groups: pd.Series | None = None, confid
         minutes = float(part["execution_time_s"].astype(float).sum()) / 60.0 if "execution_time_s" in part else 0.0
         row["frontal_per_min"] = (float(part["frontal_interactions"].astype(float).sum()) / minutes
                                   if minutes > 0 and "frontal_interactions" in part else float("nan"))
+        routes = float(part["complete_ratio_pct"].astype(float).clip(lower=0.0).sum()) / 100.0 \
+            if "complete_ratio_pct" in part else 0.0
+        row["frontal_per_route"] = (float(part["frontal_interactions"].astype(float).sum()) / routes
+                                    if routes > 0 and "frontal_interactions" in part else float("nan"))
         out.append(row)
     return pd.DataFrame(out)
 
