@@ -197,3 +197,30 @@ def test_aggregate_forms_rank_both_truths_by_one_aggregate():
     assert total.loc["p.sum_sum", "regret_m"] == 0.0
     with pytest.raises(ValueError, match="sum weight"):
         aggregate_forms(cands, "p", sum_weights=(-1.0,))
+
+
+def test_a_max_sum_variant_carries_its_planners_view_beside_the_exact_w1():
+    # Four people ahead of a robot driving at them: the planner view of a max_sum variant (no
+    # exact sum) has the exact max and a sum no larger than the exact one, smaller for someone;
+    # a variant with the exact sum skips nobody, so it has no planner view.
+    from dataclasses import replace
+
+    from mipcli.planning.config import planner_config
+    from mipcli.robot import UNICYCLE
+    from mipcli.types import Crowd, Observation, RobotState
+
+    bench = _benchmark_module()
+    pos = np.array([[4.0, 0.4], [4.5, -0.5], [6.0, 0.0], [5.0, 1.2]])
+    vel = np.array([[-1.0, 0.0], [-1.0, 0.0], [-0.8, 0.0], [-1.0, -0.2]])
+    crowd = Crowd(ids=np.arange(4), positions=pos, velocities=vel, aware=np.ones(4, bool))
+    obs = Observation(time=0.0, robot=RobotState(t=0.0, x=0.0, y=0.0, theta=0.0, v=0.8), robot_model=UNICYCLE,
+                      goal=np.array([14.0, 0.0]), crowd=crowd)
+    t = np.arange(0.0, 4.0 + 1e-9, 0.1)
+    paths = np.stack([np.stack([v * t, np.full(t.size, y)], 1) for v, y in ((0.8, 0.0), (0.5, 0.3), (0.2, -0.2))])
+    cfg = planner_config({"idp": {"aggregate": "max_sum"}})
+    forms = bench._variant_forms(obs, paths, cfg, "fast", None)
+    exact, seen = forms["exact@fast"], forms["planner@fast"]
+    assert exact.shape == seen.shape == (3, 4)
+    np.testing.assert_allclose(seen.max(axis=1), exact.max(axis=1), atol=1e-12)
+    assert (seen <= exact + 1e-9).all() and (seen.sum(axis=1) < exact.sum(axis=1) - 1e-6).any()
+    assert set(bench._variant_forms(obs, paths, replace(cfg, idp=replace(cfg.idp, exact_sum=True)), "x", None)) == {"exact@x"}
