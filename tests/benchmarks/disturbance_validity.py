@@ -25,7 +25,7 @@ change too). ``--variant "NAME planner.idp.KEY=VALUE ..."`` (repeatable) adds th
 predictor of another planner configuration as the column ``w_exact@NAME``, computed on the same
 instants and candidates as the default's while the default planner drives: a paired comparison of
 model variants at the cost of one more IDP evaluation per instant. When the variant's aggregate
-skips people below the running max (``idp.aggregate = "max_sum"`` without ``exact_sum``), the
+skips people below the running max (``max``, or ``max_sum`` without ``exact_sum``), the
 column ``w_planner@NAME`` holds what that planner aggregates (the skipped people at their lower
 bound), and the candidate tables judge it in every aggregate form too. The per-pedestrian table also
 carries diagnostics that no predictor sees: the simulator's true awareness at the instant
