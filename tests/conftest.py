@@ -10,6 +10,8 @@
 - ``summarize_log`` (re-exported from :mod:`mipcli.log.summary`): readable text of a log's
   decoded messages with rounded floats, for goldens.
 - ``fixture_logs``: Path of ``fixtures/logs`` (small MCAP, ROS 1 and ROS 2 bags).
+- ``load_script(path)``: a script that is not a package module (``tests/benchmarks/*.py``,
+  ``fixtures/make_*.py``) imported from its file, for tests of its functions.
 - ``point_log``: ``point_log(path, n=400, chunk_size=1024)`` writes ``n`` geometry_msgs/Point on
   ``/p`` (x = 0, 1, ..., 10 ms apart) in small chunks: a log to cut or corrupt.
 """
@@ -17,6 +19,7 @@
 from __future__ import annotations
 
 import difflib
+import importlib.util
 import os
 import re
 from pathlib import Path
@@ -28,6 +31,16 @@ from mipcli.log.summary import summarize_log  # noqa: F401 - re-exported for tes
 REPO = Path(__file__).resolve().parent.parent
 GOLDEN_DIR = Path(__file__).resolve().parent / "golden"
 FIXTURE_LOGS = REPO / "fixtures" / "logs"
+BENCHMARKS = REPO / "tests" / "benchmarks"
+
+
+def load_script(path: Path):
+    """The module of the script at ``path`` (named after its file, prefixed so that it cannot
+    shadow an installed module)."""
+    spec = importlib.util.spec_from_file_location(f"mip_script_{Path(path).stem}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:

@@ -46,13 +46,9 @@ def test_faceless_region_is_back_and_tiny_box_is_unknown(estimator):
 
 def test_labelled_set_accuracy_stays_above_the_documented_figure(shared_data, estimator):
     # tests/benchmarks/gaze_accuracy.py prints the full table for docs/perception.md.
-    import importlib.util
-    from pathlib import Path
+    from conftest import BENCHMARKS, load_script
 
-    script = Path(__file__).parent / "benchmarks" / "gaze_accuracy.py"
-    spec = importlib.util.spec_from_file_location("gaze_accuracy", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script(BENCHMARKS / "gaze_accuracy.py")
     labels = pd.read_csv(module.LABELS)
     predicted = module.predict(labels, shared_data / "images", estimator)
     photos = (labels["source"] != "vtest.avi").to_numpy()

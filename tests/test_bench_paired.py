@@ -155,12 +155,9 @@ def test_policy_totals_give_outcome_shares_with_wilson_intervals_and_frontal_per
 
 
 def test_grid_totals_prints_frontal_interactions_per_route_completed_by_scenario(tmp_path, capsys):
-    import importlib.util
+    from conftest import BENCHMARKS, load_script
 
-    path = Path(__file__).parent / "benchmarks" / "grid_totals.py"
-    spec = importlib.util.spec_from_file_location("grid_totals_benchmark", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script(BENCHMARKS / "grid_totals.py")
     scores = tmp_path / "scores.csv"
     pd.DataFrame({
         "scenario": ["NC-UT", "NC-UT", "FI-UT"], "policy": ["mip", "mip", "mip"], "success": [0, 0, 1],

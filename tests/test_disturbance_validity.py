@@ -126,14 +126,9 @@ def test_within_instant_tables_one_row_per_instant_and_predictor():
 
 
 def _benchmark_module():
-    import importlib.util
-    from pathlib import Path
+    from conftest import BENCHMARKS, load_script
 
-    path = Path(__file__).parent / "benchmarks" / "disturbance_validity.py"
-    spec = importlib.util.spec_from_file_location("disturbance_validity_benchmark", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(BENCHMARKS / "disturbance_validity.py")
 
 
 def test_benchmark_summarises_model_variants_beside_the_predictors():

@@ -142,6 +142,9 @@ def test_the_unswept_method_is_the_default_values_point_over_the_sweeps_scenario
     # The default's value gets its tick beside the swept ones (1.2 between 1.0 and 1.5).
     ax = A.rates_figure(numbers).axes[0]
     assert [t.get_text() for t in ax.get_xticklabels()] == ["1.0", "1.2", "1.5", "2.0"]
+    # An integral default among integer sweep values reads like them (the IDP:FDP ratio's 5).
+    assert A._ticks_with_default([(1.0, 1), (3.0, 3), (9.0, 9)], 5.0) == [(1.0, 1), (3.0, 3), (5.0, 5), (9.0, 9)]
+    assert A._ticks_with_default([(1.0, 1), (3.0, 3)], 3.0) == [(1.0, 1), (3.0, 3)]
 
 
 def test_a_product_sweep_gives_one_series_per_value_of_the_other_parameter():

@@ -11,10 +11,10 @@ differences over long episodes while its statistics do not move.
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pytest
+from conftest import load_script
 
 from mipcli.log import open_log
 from mipcli.log.compare import compare_logs
@@ -24,10 +24,7 @@ SETTLE_S = 5.0
 
 
 def _maker():
-    spec = importlib.util.spec_from_file_location("make_sim_fixtures", FIXTURES / "make_sim_fixtures.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(FIXTURES / "make_sim_fixtures.py")
 
 
 @pytest.mark.slow

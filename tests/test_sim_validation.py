@@ -2,20 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
+from conftest import BENCHMARKS, load_script
 
 pytest.importorskip("pedpy")
 
 
 def _validation():
-    path = Path(__file__).resolve().parent / "benchmarks" / "sim_validation.py"
-    spec = importlib.util.spec_from_file_location("sim_validation", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(BENCHMARKS / "sim_validation.py")
 
 
 @pytest.mark.slow

@@ -1,29 +1,21 @@
 """The speed-profile benchmark script on the bundled logs (tests/benchmarks/speed_profile.py)."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
-
-ROOT = Path(__file__).resolve().parent.parent
+from conftest import BENCHMARKS, REPO, load_script
 
 
 def _module():
-    path = ROOT / "tests" / "benchmarks" / "speed_profile.py"
-    spec = importlib.util.spec_from_file_location("speed_profile_benchmark", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(BENCHMARKS / "speed_profile.py")
 
 
 def test_a_straight_driver_is_at_its_logged_top_speed_and_a_social_force_robot_in_a_counterflow_is_not():
     bench = _module()
-    straight = bench.profile(str(ROOT / "fixtures" / "nc_small.mcap"))
+    straight = bench.profile(str(REPO / "fixtures" / "nc_small.mcap"))
     assert straight["policy"] == "straight"
     assert straight["max_speed"] == pytest.approx(1.2)  # from the log's provenance
     assert straight["at_cap"] > 0.6 and straight["standing"] < 0.05
     assert straight["mean_mps"] <= 1.2 + 1e-9
-    blocked = bench.profile(str(ROOT / "fixtures" / "nc_counterfactual.mcap"))
+    blocked = bench.profile(str(REPO / "fixtures" / "nc_counterfactual.mcap"))
     assert blocked["at_cap"] == 0.0 and blocked["standing"] > 0.4
     assert blocked["p90_mps"] < straight["p90_mps"]
 

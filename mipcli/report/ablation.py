@@ -287,6 +287,17 @@ def _tick(value: object, parameter: str) -> str:
     return text
 
 
+def _ticks_with_default(ticks: list[tuple[float, object]], default: object | None) -> list[tuple[float, object]]:
+    """The swept (x, value) ticks plus the unswept default's (the hollow marker's), sorted by x;
+    an integral default among integer sweep values is written like them (5, not 5.0)."""
+    out = list(ticks)
+    if default is not None and float(default) not in {float(t) for t, _ in ticks}:
+        if float(default).is_integer() and all(isinstance(v, int) for _, v in ticks):
+            default = int(default)
+        out.append((float(default), default))
+    return sorted(out, key=lambda tv: float(tv[0]))
+
+
 def _positions(values: list[object]) -> tuple[np.ndarray, bool]:
     """x positions: the values themselves when all are numbers (lines keep the spacing), else
     0, 1, 2, ...; and whether they are numeric."""
@@ -357,11 +368,9 @@ def rates_figure(numbers: pd.DataFrame) -> Figure:
                             mfc="white", color=colour, capsize=3)
         if _baseline_note(data) and numeric:
             ax.plot([], [], "D", mfc="white", color="0.3", label=_baseline_note(data))
-        ticks = list(zip(x, values))
         base = data[data["point"] == "baseline"]
-        if len(base) and numeric and float(base["value"].iloc[0]) not in set(map(float, x)):
-            ticks.append((float(base["value"].iloc[0]), base["value"].iloc[0]))  # the hollow marker's value
-        ticks.sort(key=lambda tv: float(tv[0]))
+        default = base["value"].iloc[0] if len(base) and numeric else None
+        ticks = _ticks_with_default(list(zip(x, values)), default)
         ax.set_xticks([t for t, _ in ticks], [_tick(v, data["parameter"].iloc[0]) for _, v in ticks])
         ax.set_ylim(-3, 103)
         ax.set_ylabel("rate (%)")
